@@ -14,6 +14,10 @@ Every function takes a :class:`bench.accuracy.data.PairTrial` and returns the tw
 * ``armtrack_online``: causal VQF per sensor + :class:`OnlineHeadingCorrector` (dof=1), axes
   estimated online from the motion so far, + causal :func:`project_hinge` with the corrector's
   current axes.
+* ``armtrack_online_known_axes``: as ``armtrack_online`` but with the hinge axes known from the start
+  (fitted on the whole recording by the offline correction, as a saved calibration would give them);
+  the heading is still corrected causally. This is the information ``vqf_1d_corr`` has: its Olsson
+  axis is fitted on the whole recording, only its heading estimate is causal ('backward' windows).
 * ``armtrack_*_heading``: the same without the projection (heading correction only), for comparison.
 """
 
@@ -144,6 +148,23 @@ def armtrack_online(tr: PairTrial, dof: int = 1, project: bool = True) -> tuple[
         )
         if corr.initialized and corr.axes is not None:
             j_u[i], j_f[i] = corr.axes.j_upper, corr.axes.j_forearm
+    p = project_hinge(qmult(qconj(q_u), q_c), j_u, j_f, online=True, dt_s=tr.dt)
+    return q_u, qmult(q_u, p.q_rel)
+
+
+def armtrack_online_known_axes(tr: PairTrial) -> tuple[np.ndarray, np.ndarray]:
+    """Causal VQF -> online heading correction with axes known beforehand -> causal hinge projection."""
+    q_uo = offline_orientation(tr.upper.acc, tr.upper.gyr, tr.dt)
+    q_fo = offline_orientation(tr.forearm.acc, tr.forearm.gyr, tr.dt)
+    axes = correct_heading_offline(
+        tr.t, q_uo, q_fo, tr.upper.gyr, tr.forearm.gyr, tr.upper.acc, tr.forearm.acc, dof=1
+    ).axes
+    q_u, q_f = vqf_pair(tr)
+    corr = OnlineHeadingCorrector(tr.dt, dof=1, axes=axes)
+    q_c = corr.process(q_u, q_f, tr.upper.gyr, tr.forearm.gyr, tr.upper.acc, tr.forearm.acc)
+    n = len(q_u)
+    j_u = np.broadcast_to(axes.j_upper, (n, 3))
+    j_f = np.broadcast_to(axes.j_forearm, (n, 3))
     p = project_hinge(qmult(qconj(q_u), q_c), j_u, j_f, online=True, dt_s=tr.dt)
     return q_u, qmult(q_u, p.q_rel)
 

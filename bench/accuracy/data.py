@@ -130,12 +130,26 @@ def estimate_sync_offset_s(
 
 
 def load_diodem(
-    rigid: bool = True, trial: str = "trial1", rate_hz: float = DIODEM_RATE_HZ, sync: bool = True
+    rigid: bool = True,
+    trial: str = "trial1",
+    rate_hz: float = DIODEM_RATE_HZ,
+    sync: bool = True,
+    interval_convention: bool = True,
 ) -> list[PairTrial]:
     """DIODEM pairs s2-s3, s3-s4, s4-s5 (rigid or foam-mounted IMUs), upsampled to ``rate_hz``.
 
     ``sync``: shift the optical truth by the clock offset of :func:`estimate_sync_offset_s` (estimated
-    once per IMU file from all five segments; the same for every method scored).
+    once per IMU file from all five segments; the same for every method scored), plus half a sample
+    step at ``rate_hz`` when ``interval_convention`` (see below).
+
+    ``interval_convention``: every estimator scored here (VQF, the report's complementary filter, the
+    1D correction on VQF) integrates sample ``k`` of the gyroscope over the step *ending* at ``t_k``
+    (``q_k = q_{k-1} * exp(w_k dt)``): it reads the rate as the mean over ``(t_k - dt, t_k]``, centred
+    at ``t_k - dt/2``. :func:`estimate_sync_offset_s` places each gyroscope magnitude at ``t_k`` (an
+    instantaneous sample). Read with the estimators' convention the same alignment is ``dt/2`` later
+    (5 ms at 100 Hz); without it every method's output leads its truth by ``dt/2`` (measured: the
+    estimate-minus-truth hinge angle regresses on the relative rate with 5 ms on all three rigid pairs).
+    ``False`` reproduces the instantaneous reading.
     """
     base = DATA_ROOT / "diodem" / trial
     imu_path = base / ("imu_rigid.csv" if rigid else "imu_nonrigid.csv")
@@ -155,6 +169,8 @@ def load_diodem(
             t_omc,
             [_cols(omc, omc_path, [f"seg{k}_quat_{c}" for c in "wxyz"]) for k in segs],
         )
+        if interval_convention:
+            tau += 0.5 / rate_hz
     t_truth = t + tau
     trials = []
     for a, b in DIODEM_PAIRS:

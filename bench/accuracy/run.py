@@ -1,6 +1,7 @@
 """Real-data accuracy benchmark: armtrack (offline and online) beside the anchors, run in the same go.
 
     python -m bench.accuracy [--out DIR] [--only diodem|openaxes|broad] [--no-ring] [--no-sync]
+                             [--instant-sync]
 
 Prints a markdown table per dataset (one row per pair / run, one column per method; deg) and saves a
 bar plot ``accuracy.png`` in ``--out`` (default ``bench/accuracy/out``). Metrics as in
@@ -46,6 +47,7 @@ PAIR_METHODS = (
     "armtrack_online_heading",
     "armtrack_offline",
     "armtrack_online",
+    "armtrack_online_known_axes",
 )
 
 
@@ -70,6 +72,7 @@ def score_pair(tr: data.PairTrial, method: str) -> float:
         "armtrack_online": anchors.armtrack_online,
         "armtrack_offline_heading": anchors.armtrack_offline_heading,
         "armtrack_online_heading": anchors.armtrack_online_heading,
+        "armtrack_online_known_axes": anchors.armtrack_online_known_axes,
     }[method]
     q_u, q_f = fn(tr)
     if method == "report" and tr.metric == "relative":
@@ -146,7 +149,10 @@ def markdown(title: str, rows: dict[str, dict[str, float]]) -> str:
 def verdict(rows: dict[str, dict[str, float]]) -> str:
     """Per pair: best anchor, armtrack offline / online and whether the targets are met."""
     anchor_names = [m for m in ("vqf", "vqf_1d_corr", "ring", "report")]  # measured only
-    lines = ["| pair | best anchor | offline (<= 0.8x) | online (<= 1x) |", "|---|---|---|---|"]
+    lines = [
+        "| pair | best anchor | offline (<= 0.8x) | online (<= 1x) | online, known axes (<= 1x) |",
+        "|---|---|---|---|---|",
+    ]
     for name, row in rows.items():
         vals = {m: row[m] for m in anchor_names if m in row and np.isfinite(row[m])}
         if not vals:
@@ -154,9 +160,10 @@ def verdict(rows: dict[str, dict[str, float]]) -> str:
         best_m = min(vals, key=vals.get)
         best = vals[best_m]
         off, on = row.get("armtrack_offline", np.nan), row.get("armtrack_online", np.nan)
+        known = row.get("armtrack_online_known_axes", np.nan)
         lines.append(
             f"| {name} | {best:.2f} ({best_m}) | {off:.2f} {'ok' if off <= 0.8 * best else 'MISS'} |"
-            f" {on:.2f} {'ok' if on <= best else 'MISS'} |"
+            f" {on:.2f} {'ok' if on <= best else 'MISS'} | {known:.2f} {'ok' if known <= best else 'MISS'} |"
         )
     return "\n".join(lines) + "\n"
 
@@ -195,6 +202,12 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="DIODEM: do not shift the optical truth by the estimated clock offset",
     )
+    ap.add_argument(
+        "--instant-sync",
+        action="store_true",
+        help="DIODEM: align the truth to gyroscope samples read as instantaneous (the old alignment, "
+        "dt/2 earlier than the estimators' interval convention)",
+    )
     args = ap.parse_args(argv)
     if not data.available():
         print(f"data directory {data.DATA_ROOT} not found", file=sys.stderr)
@@ -204,7 +217,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.only in (None, "diodem"):
         sync = not args.no_sync
         for rigid, label in ((True, "rigid IMUs"), (False, "foam-mounted IMUs")):
-            trials = data.load_diodem(rigid, sync=sync)
+            trials = data.load_diodem(rigid, sync=sync, interval_convention=not args.instant_sync)
             off = trials[0].meta["sync_offset_ms"]
             state = "removed" if sync else "kept"
             title = f"DIODEM trial1, {label} (100 Hz, optical clock offset {off} ms {state})"
