@@ -78,3 +78,12 @@ def test_hinge_projection_never_hurts_offline(foam, k):
         q_u, q_f = anchors.armtrack_offline(tr, project=project)
         errs.append(metrics.relative_error_deg(tr.t, q_u, q_f, tr.q_true_upper, tr.q_true_forearm, tr.valid))
     assert errs[1] <= errs[0] + 0.02, f"{tr.name}: projected {errs[1]:.2f} vs heading only {errs[0]:.2f} deg"
+
+
+def test_diodem_alignment_follows_the_estimators_sample_convention():
+    """Read as the estimators read it (rate over the step ending at t_k) the truth is dt/2 later."""
+    from bench.accuracy import data
+
+    inst = float(data.load_diodem(True, interval_convention=False)[0].meta["sync_offset_ms"])
+    interval = float(data.load_diodem(True)[0].meta["sync_offset_ms"])
+    assert interval - inst == pytest.approx(0.5e3 / data.DIODEM_RATE_HZ, abs=1.0)

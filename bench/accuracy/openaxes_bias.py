@@ -19,7 +19,7 @@ from bench.accuracy import anchors, data, metrics
 
 from armtrack.core.quat import qconj, qmult, rotation_angle
 
-METHODS = ("vqf", "vqf_1d_corr", "armtrack_offline", "armtrack_online")
+METHODS = ("vqf_pair", "vqf_1d_corr", "armtrack_offline", "armtrack_online")
 BINS_DEG = ((0, 5), (5, 30), (30, 60), (60, 90), (90, 130))
 
 
