@@ -109,31 +109,58 @@ def test_online_recovers_from_a_wrong_start():
     assert np.mean(err[s.t[n0:] > 20]) < 2.0
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known limitation: during a long rest the offline smoother extrapolates the drift rate it saw"
-    " before the rest instead of holding delta (rest-aware drift model not done yet)",
-)
-def test_rest_holds_the_estimate():
-    s = make(seed=10, seconds=40.0, dt=0.02)
-    n = len(s.t)
-    half = n // 2
-    # freeze everything in the second half (a rest): orientations constant, gyros zero
-    q_u = s.q_u.copy()
-    q_f = s.q_f.copy()
-    q_u[half:] = q_u[half]
-    q_f[half:] = q_f[half]
-    g_u = s.gyr_u.copy()
-    g_f = s.gyr_f.copy()
-    g_u[half:] = 0
-    g_f[half:] = 0
-    hc = correct_heading_offline(s.t, q_u, q_f, g_u, g_f, axes=_hinge(s), dof=1)
-    qt_u = s.q_u_true.copy()
-    qt_f = s.q_f_true.copy()
-    qt_u[half:] = qt_u[half]
-    qt_f[half:] = qt_f[half]
-    err = rel_error_deg(q_u, hc.q_world_from_forearm, qt_u, qt_f)
-    assert np.mean(err[half:]) < 3.0
+def _frozen_second_half(seed: int):
+    """Synthetic hinge data whose second half is a rest: orientations constant, gyros zero."""
+    s = make(seed=seed, seconds=40.0, dt=0.02)
+    half = len(s.t) // 2
+    out = {}
+    for name in ("q_u", "q_f", "q_u_true", "q_f_true"):
+        q = getattr(s, name).copy()
+        q[half:] = q[half]
+        out[name] = q
+    for name in ("gyr_u", "gyr_f"):
+        g = getattr(s, name).copy()
+        g[half:] = 0.0
+        out[name] = g
+    return s, half, out
+
+
+@pytest.mark.parametrize("seed", [10, 11, 12])
+def test_rest_holds_the_estimate(seed):
+    """During a long rest the offline smoother holds delta (rest prior) instead of extrapolating the
+    drift rate it saw before the rest (1 deg/s relative here: 10 deg over the rest without it)."""
+    s, half, d = _frozen_second_half(seed)
+    hc = correct_heading_offline(s.t, d["q_u"], d["q_f"], d["gyr_u"], d["gyr_f"], axes=_hinge(s), dof=1)
+    err = rel_error_deg(d["q_u"], hc.q_world_from_forearm, d["q_u_true"], d["q_f_true"])
+    assert np.mean(err[half:]) < 2.0
+
+
+@pytest.mark.parametrize("seed", [10, 11, 12])
+def test_online_rest_holds_the_estimate(seed):
+    """The causal filter stops extrapolating its drift rate once both sensors rest (>= 1.5 s)."""
+    s, half, d = _frozen_second_half(seed)
+    corr = OnlineHeadingCorrector(0.02, dof=1, axes=_hinge(s))
+    q = corr.process(d["q_u"], d["q_f"], d["gyr_u"], d["gyr_f"])
+    err = rel_error_deg(d["q_u"], q, d["q_u_true"], d["q_f_true"])
+    assert np.mean(err[half:]) < 1.0
+    assert corr._rest.at_rest
+
+
+def test_rest_detection_needs_both_sensors_still_for_long_enough():
+    from armtrack.kinematics import heading_model as hm
+
+    t = np.arange(0.0, 6.0, 0.01)
+    g_u = np.zeros((len(t), 3))
+    g_f = np.zeros((len(t), 3))
+    g_f[(t > 1.0) & (t < 1.1), 0] = 1.0  # forearm moves briefly at 1 s
+    g_u[(t > 4.0) & (t < 4.05), 2] = 1.0  # upper arm at 4 s: still 1.1 .. 4.0 is a rest, 4.05 .. 6 too
+    rest = hm.rest_mask(t, g_u, g_f)
+    assert not rest[t < 1.0].any()  # only 1 s still at the start: too short
+    assert rest[(t > 1.2) & (t < 3.9)].all()
+    assert not rest[(t > 4.0) & (t < 4.05)].any()
+    tracker = hm.RestTracker()
+    flags = np.array([tracker.update(a, b, 0.01) for a, b in zip(g_u, g_f, strict=True)])
+    assert (flags == 1).sum() == 2 and (flags == -1).sum() == 1  # causal: starts after 1.5 s still
 
 
 def test_bad_input_is_named():

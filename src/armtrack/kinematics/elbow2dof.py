@@ -255,6 +255,7 @@ def _fit(t, q_u, q_f, gyr_u, gyr_f, dt, axes: Elbow2DofAxes | None):
         rounds = 1
     t_knots = _knots(t)
     knots = np.interp(t_knots, t, delta)
+    rest = hm.rest_mask(t, gyr_u, gyr_f)
     lam = 1.0 / AXIS_PRIOR_STD_RAD**2
     wts = np.ones(len(t))
     for _ in range(rounds):
@@ -272,7 +273,7 @@ def _fit(t, q_u, q_f, gyr_u, gyr_f, dt, axes: Elbow2DofAxes | None):
             v = np.sum(a1 * qrotate(q_fc, j2), axis=1)
             c_axes = float(_weighted_median(v, wts))
         coef = em.coefficients(*em.world_vectors(q_u, q_f, gyr_u, gyr_f, j1, j2), c_axes)
-        knots, delta, wts = em.smooth_heading(t, coef, sig, knots, KNOT_S, inflation)
+        knots, delta, wts = em.smooth_heading(t, coef, sig, knots, KNOT_S, inflation, rest=rest)
     r, _ = em.evaluate(coef, delta)
     rel = np.linalg.norm(qrotate(qmult(heading_quat(delta), q_f), gyr_f) - qrotate(q_u, gyr_u), axis=1)
     if moving.sum() >= 2:
@@ -478,6 +479,7 @@ class OnlineElbowHeadingCorrector:
         self._buf: list[tuple[float, FloatArray, FloatArray, FloatArray, FloatArray]] = []
         self._moving_s = 0.0
         self._next = 0
+        self._rest = hm.RestTracker()
         self._next_s = ONLINE_SCHEDULE_S[0]
         self._axes_id: Elbow2DofAxes | None = None
         self._j1: list[float] = []
@@ -534,6 +536,11 @@ class OnlineElbowHeadingCorrector:
         g_u = np.asarray(gyr_upper, dtype=float)
         g_f = np.asarray(gyr_forearm, dtype=float)
         was = self.initialized
+        event = self._rest.update(g_u, g_f, dt)
+        if event and was:
+            P00, P01, P11 = self._P
+            P01, P11, self._rate = hm.rest_transition(P01, P11, self._rate, event)
+            self._P = (P00, P01, P11)
         if was:
             self._step(q_u, q_f, g_u, g_f, dt)
         self._collect(q_u, q_f, g_u, g_f, dt)
@@ -549,8 +556,9 @@ class OnlineElbowHeadingCorrector:
             self._j2 = _unit(self.axes.pronation_forearm).tolist()
             self._axes_id = self.axes
         P00, P01, P11 = self._P
-        q1 = hm.ANGLE_RW_RAD_SQRT_S**2
-        q2 = hm.RATE_RW_RAD_S_SQRT_S**2
+        rest = self._rest.at_rest
+        q1 = 0.0 if rest else hm.ANGLE_RW_RAD_SQRT_S**2
+        q2 = 0.0 if rest else hm.RATE_RW_RAD_S_SQRT_S**2
         self.delta_rad += self._rate * dt
         p00 = P00 + 2 * dt * P01 + dt * dt * P11 + q1 * dt + q2 * dt**3 / 3
         p01 = P01 + dt * P11 + q2 * dt * dt / 2

@@ -108,28 +108,22 @@ def smooth_heading(
     knot_s: float,
     inflation: float,
     iterations: int = 8,
+    rest: NDArray[np.bool_] | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Robust Gauss-Newton for ``delta`` as a piecewise-linear function with knots every ``knot_s``.
 
     Residuals ``coef`` (N, 2, 3) with standard deviations ``sig`` (N, 2), each sample's variance
     inflated by ``inflation`` (correlation time / dt). Smoothness prior: integrated random walk of the
     drift rate plus the angle random walk of :mod:`heading_model`, as a banded (second-difference)
-    system. Returns ``(knots, delta (N,), weight (N,))``; ``weight`` is the robust weight of the gyro
-    residual times that of the orientation residual, in ``[0, 1]``.
+    system, and the rest prior for the samples flagged in ``rest`` (N,)
+    (:func:`heading_model.smoothness_prior`). Returns ``(knots, delta (N,), weight (N,))``; ``weight``
+    is the robust weight of the gyro residual times that of the orientation residual, in ``[0, 1]``.
     """
     K = len(x0)
     u = (t - t[0]) / knot_s
     k0 = np.minimum(np.floor(u).astype(int), K - 2)
     al = u - k0
-    q_eff = hm.RATE_RW_RAD_S_SQRT_S**2 + 3 * hm.ANGLE_RW_RAD_SQRT_S**2 / 5.0**2
-    w2 = 1.0 / (q_eff * knot_s**3)
-    P = np.zeros((3, K))
-    P[2, :] += w2 * np.bincount(np.arange(K - 2), minlength=K) * 1.0
-    P[2, 1 : K - 1] += w2 * 4.0 * np.ones(K - 2)
-    P[2, 2:] += w2 * 1.0
-    P[1, 1 : K - 1] += -2.0 * w2
-    P[1, 2:] += -2.0 * w2
-    P[0, 2:] += w2
+    P = hm.smoothness_prior(t, knot_s, K, rest)
 
     var = sig * sig * inflation
     x = x0.copy()

@@ -194,25 +194,15 @@ def _viterbi_init(dof, a_u, a_f, c_axes, n_win, win_idx, var_meas, win_s) -> Flo
     return np.unwrap(grid[path])
 
 
-def _gauss_newton(dof, a_u, a_f, c_axes, t, delta_knots, knot_s, var_meas, iterations):
-    """Robust Gauss-Newton on the knot values; returns (knots, per-sample delta, weights)."""
+def _gauss_newton(dof, a_u, a_f, c_axes, t, delta_knots, knot_s, var_meas, iterations, P):
+    """Robust Gauss-Newton on the knot values; returns (knots, per-sample delta, weights).
+
+    ``P`` the smoothness prior of the knots (:func:`heading_model.smoothness_prior`).
+    """
     K = len(delta_knots)
     u = (t - t[0]) / knot_s
     k0 = np.minimum(np.floor(u).astype(int), K - 2)
     al = u - k0
-    # smoothness prior as a banded (upper, 3 rows) matrix: D2'D2 / (q T^3), the integrated random walk
-    # of the drift rate (a constant drift rate costs nothing). The angle random walk of the online
-    # filter is spread over the rate's: q = q_rate + 3 q_angle / T_window^2 (equal variance over a window).
-    q_eff = hm.RATE_RW_RAD_S_SQRT_S**2 + 3 * hm.ANGLE_RW_RAD_SQRT_S**2 / WINDOW_S**2
-    w2 = 1.0 / (q_eff * knot_s**3)
-    P = np.zeros((3, K))
-    for i in range(K - 2):  # second differences [1, -2, 1]
-        idx = (i, i + 1, i + 2)
-        coef = (1.0, -2.0, 1.0)
-        for a in range(3):
-            for b in range(a, 3):
-                P[2 - (b - a), idx[b]] += w2 * coef[a] * coef[b]
-
     sigma = math.sqrt(var_meas)
     x = delta_knots.copy()
     wts = np.ones(len(t))
@@ -296,6 +286,7 @@ def correct_heading_offline(
     knot_s = KNOT_S
     K = math.ceil((t[-1] - t[0]) / knot_s) + 2
     t_knots = t[0] + knot_s * np.arange(K)
+    prior = hm.smoothness_prior(t, knot_s, K, hm.rest_mask(t, gyr_u, gyr_f))
 
     # joint-centre accelerations (world, scaled to the axis-noise units): extra rows of the 1-DoF residual
     b_u, b_f = _joint_acc_rows(dof, t, q_u, q_f, gyr_u, gyr_f, acc_upper, acc_forearm, dt, j_u, j_f)
@@ -316,7 +307,7 @@ def correct_heading_offline(
     wts = np.ones(n)
     for rnd in range(OUTER_ROUNDS):
         a_u, a_f = stacked(j_u, j_f)
-        x, delta, wts = _gauss_newton(dof, a_u, a_f, c_axes, t_all, x, knot_s, var_meas, GN_ITERATIONS)
+        x, delta, wts = _gauss_newton(dof, a_u, a_f, c_axes, t_all, x, knot_s, var_meas, GN_ITERATIONS, prior)
         delta, wts = delta[:n], wts[:n]
         a_u, a_f = a_u[:n], a_f[:n]
         if rnd == OUTER_ROUNDS - 1:
@@ -382,6 +373,7 @@ class OnlineHeadingCorrector:
         self._moving = 0
         self._next_axis = 0
         self._prev_fit: Axes | None = None
+        self._rest = hm.RestTracker()
 
     # -- causal re-solve over the history: axes (if not given), global heading start, refined axes
     def _collect(self, q_u, q_f, gyr_u, gyr_f, acc_u, acc_f, dt: float) -> None:
@@ -455,6 +447,11 @@ class OnlineHeadingCorrector:
         q_u = np.asarray(q_world_from_upper, dtype=float)
         q_f = np.asarray(q_world_from_forearm, dtype=float)
         self._collect(q_u, q_f, gyr_upper, gyr_forearm, acc_upper, acc_forearm, dt)
+        event = self._rest.update(gyr_upper, gyr_forearm, dt)
+        if event and self.initialized:
+            P = self._P
+            p01, p11, self._rate = hm.rest_transition(float(P[0, 1]), float(P[1, 1]), self._rate, event)
+            self._P = np.array([[P[0, 0], p01], [p01, p11]])
         if self.axes is not None:
             j_u, j_f = _axes_vectors(self.axes)
             self._step(qrotate(q_u, j_u), qrotate(q_f, j_f), dt)
@@ -483,10 +480,11 @@ class OnlineHeadingCorrector:
                 self._rate = 0.0
                 self._P = np.diag([np.deg2rad(4.0) ** 2, hm.INITIAL_RATE_STD_RAD_S**2])
             return
-        # predict: delta += rate dt; random walks on angle and rate
+        # predict: delta += rate dt; random walks on angle and rate (none at rest)
         P = self._P
-        q1 = hm.ANGLE_RW_RAD_SQRT_S**2
-        q2 = hm.RATE_RW_RAD_S_SQRT_S**2
+        rest = self._rest.at_rest
+        q1 = 0.0 if rest else hm.ANGLE_RW_RAD_SQRT_S**2
+        q2 = 0.0 if rest else hm.RATE_RW_RAD_S_SQRT_S**2
         self.delta_rad += self._rate * dt
         p00 = P[0, 0] + 2 * dt * P[0, 1] + dt * dt * P[1, 1] + q1 * dt + q2 * dt**3 / 3
         p01 = P[0, 1] + dt * P[1, 1] + q2 * dt * dt / 2

@@ -27,6 +27,12 @@ Noise model (physically motivated, the same for every recording):
   during fast motion (0.3 deg per sqrt(s)).
 * :data:`HUBER_K` — residuals beyond 2.5 sigma are down-weighted linearly (Huber): rests on a soft
   mount, impacts and wrong axes do not pull the estimate.
+* Rests (:func:`rest_mask`: both gyroscopes below :data:`REST_RATE_RAD_S` for at least
+  :data:`REST_MIN_S`, VQF's own rest-detection defaults): a 6D filter at rest estimates its gyro bias
+  (VQF: converged to ``biasSigmaRest`` = 0.03 deg/s), so the relative heading does not keep drifting
+  at the rate it had during motion. :func:`smoothness_prior` adds, over each rest, a prior on the
+  mean drift rate of standard deviation :data:`REST_RATE_STD_RAD_S` (the two filters' residual bias);
+  without it the smoother extrapolated the pre-rest rate through the rest.
 """
 
 from __future__ import annotations
@@ -47,6 +53,115 @@ HUBER_K = 2.5
 JOINT_ACC_NOISE_M_S2 = 0.5
 #: Prior standard deviation of the initial drift rate (rad/s): 6D VQF's residual heading drift.
 INITIAL_RATE_STD_RAD_S = np.deg2rad(0.5)
+
+
+#: Rest detection (VQF's defaults ``restThGyr`` = 2 deg/s, ``restMinT`` = 1.5 s), both sensors.
+REST_RATE_RAD_S = np.deg2rad(2.0)
+REST_MIN_S = 1.5
+#: Drift-rate standard deviation of the relative heading during a rest (rad/s): each 6D filter's
+#: converged rest bias uncertainty (VQF ``biasSigmaRest``, 0.03 deg/s), two filters.
+REST_RATE_STD_RAD_S = float(np.deg2rad(0.03) * np.sqrt(2.0))
+#: Width (s) of the window that spreads the angle random walk over the rate's in the smoother prior.
+PRIOR_WINDOW_S = 5.0
+
+
+def rest_mask(t: FloatArray, gyr_u: FloatArray, gyr_f: FloatArray) -> NDArray[np.bool_]:
+    """Samples (N,) inside a rest: both rates below :data:`REST_RATE_RAD_S` for >= :data:`REST_MIN_S`."""
+    still = (np.linalg.norm(gyr_u, axis=1) < REST_RATE_RAD_S) & (
+        np.linalg.norm(gyr_f, axis=1) < REST_RATE_RAD_S
+    )
+    out = np.zeros(len(t), dtype=bool)
+    if not still.any():
+        return out
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], still.astype(np.int8), [0]])))
+    for a, b in zip(edges[::2], edges[1::2], strict=True):  # runs [a, b)
+        if t[b - 1] - t[a] >= REST_MIN_S:
+            out[a:b] = True
+    return out
+
+
+class RestTracker:
+    """Causal twin of :func:`rest_mask` for the online filters: :meth:`update` per sample.
+
+    ``at_rest`` once both rates have stayed below :data:`REST_RATE_RAD_S` for :data:`REST_MIN_S`.
+    """
+
+    def __init__(self) -> None:
+        self.still_s = 0.0
+        self.at_rest = False
+
+    def update(self, gyr_u: FloatArray, gyr_f: FloatArray, dt_s: float) -> int:
+        """Advance by one sample (rad/s, s); returns +1 when a rest starts, -1 when it ends, else 0."""
+        gu, gf = gyr_u, gyr_f
+        th2 = REST_RATE_RAD_S * REST_RATE_RAD_S
+        still = (
+            gu[0] * gu[0] + gu[1] * gu[1] + gu[2] * gu[2] < th2
+            and gf[0] * gf[0] + gf[1] * gf[1] + gf[2] * gf[2] < th2
+        )
+        self.still_s = self.still_s + dt_s if still else 0.0
+        was = self.at_rest
+        self.at_rest = self.still_s >= REST_MIN_S
+        return int(self.at_rest) - int(was)
+
+
+def rest_transition(p01: float, p11: float, rate: float, event: int) -> tuple[float, float, float]:
+    """The online filters' drift-rate state ``(P01, P11, rate)`` at a rest's start (+1) or end (-1).
+
+    As in :func:`smoothness_prior`: at a rest's start the rate becomes the rest rate,
+    ``N(0, REST_RATE_STD_RAD_S^2)``, independent of the rate before; at its end it is free again
+    (:data:`INITIAL_RATE_STD_RAD_S`). During the rest the filters add no process noise.
+    """
+    if event > 0:
+        return 0.0, REST_RATE_STD_RAD_S**2, 0.0
+    if event < 0:
+        return 0.0, max(p11, INITIAL_RATE_STD_RAD_S**2), rate
+    return p01, p11, rate
+
+
+def smoothness_prior(
+    t: FloatArray, knot_s: float, n_knots: int, rest: NDArray[np.bool_] | None
+) -> FloatArray:
+    """Prior of the knot values ``delta_k`` (knots every ``knot_s`` from ``t[0]``) as a banded matrix.
+
+    Upper form ``(3, K)`` as :func:`banded_sym_times` / ``scipy.linalg.solveh_banded`` use it.
+    Integrated random walk of the drift rate (second differences, :data:`RATE_RW_RAD_S_SQRT_S`; the
+    angle random walk spread over a :data:`PRIOR_WINDOW_S` window). For every rest (``rest`` (N,)
+    from :func:`rest_mask`; the knot intervals wholly inside it): a prior on its mean drift rate,
+    ``N(0, REST_RATE_STD_RAD_S^2)`` (first differences, each weighted ``1 / n`` of the rest's ``n``
+    intervals, so a constant rate through the rest costs ``(rate / std)^2`` once), and no rate
+    continuity across the rest's two ends: a 6D filter re-estimates its gyro bias when a rest starts,
+    so its drift rate changes there at once, not as a random walk.
+    """
+    K = n_knots
+    q_eff = RATE_RW_RAD_S_SQRT_S**2 + 3 * ANGLE_RW_RAD_SQRT_S**2 / PRIOR_WINDOW_S**2
+    w2 = np.full(max(K - 2, 0), 1.0 / (q_eff * knot_s**3))  # second difference i: knots i, i+1, i+2
+    runs: list[tuple[int, int]] = []
+    if rest is not None and np.any(rest) and K >= 2:
+        # knot interval i = [t0 + i knot_s, t0 + (i + 1) knot_s): at rest when all its samples are
+        k = np.minimum(((t - t[0]) / knot_s).astype(int), K - 2)
+        n_in = np.bincount(k, minlength=K - 1)
+        n_rest = np.bincount(k, weights=rest.astype(float), minlength=K - 1)
+        at_rest = (n_in > 0) & (n_rest == n_in)
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], at_rest.astype(np.int8), [0]])))
+        runs = list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
+        for a, b in runs:  # rest intervals [a, b); rate changes freely at knots a and b
+            for centre in (a, b):
+                if 1 <= centre <= K - 2:
+                    w2[centre - 1] = 0.0
+    P = np.zeros((3, K))
+    if K >= 3:
+        P[2, : K - 2] += w2
+        P[2, 1 : K - 1] += 4.0 * w2
+        P[2, 2:] += w2
+        P[1, 1 : K - 1] += -2.0 * w2
+        P[1, 2:] += -2.0 * w2
+        P[0, 2:] += w2
+    for a, b in runs:
+        w1 = 1.0 / (REST_RATE_STD_RAD_S**2 * knot_s**2 * (b - a))
+        P[2, a:b] += w1
+        P[2, a + 1 : b + 1] += w1
+        P[1, a + 1 : b + 1] += -w1
+    return P
 
 
 def measurement_variance(dt_s: float) -> float:
