@@ -87,3 +87,16 @@ def test_diodem_alignment_follows_the_estimators_sample_convention():
     inst = float(data.load_diodem(True, interval_convention=False)[0].meta["sync_offset_ms"])
     interval = float(data.load_diodem(True)[0].meta["sync_offset_ms"])
     assert interval - inst == pytest.approx(0.5e3 / data.DIODEM_RATE_HZ, abs=1.0)
+
+
+def test_process_default_path_is_sane_on_hinges():
+    """``armtrack process``'s default heading path (2-DoF elbow, or the hinge where the 2-DoF axes are
+    explains the motion better) on the hinge recordings: never the 41 deg of the 2-DoF alone on
+    OpenAXES circle-150 (measured 0.6-2.2 deg; the 1-DoF path, ``--joint hinge``, is the method for
+    hinges)."""
+    from bench.accuracy import anchors, data, metrics
+
+    for tr in data.load_diodem(True) + data.load_openaxes():
+        f = metrics.relative_error_deg if tr.metric == "relative" else metrics.joint_angle_error_deg
+        err = f(tr.t, *anchors.armtrack_process_default(tr), tr.q_true_upper, tr.q_true_forearm, tr.valid)
+        assert err < 3.0, f"{tr.name}: {err:.2f} deg ({tr.meta['process_default_model']})"

@@ -19,6 +19,10 @@ Every function takes a :class:`bench.accuracy.data.PairTrial` and returns the tw
   the heading is still corrected causally. This is the information ``vqf_1d_corr`` has: its Olsson
   axis is fitted on the whole recording, only its heading estimate is causal ('backward' windows).
 * ``armtrack_*_heading``: the same without the projection (heading correction only), for comparison.
+* ``armtrack_process_default``: what ``armtrack process`` does by default (``--joint elbow``): offline
+  VQF + :func:`correct_heading_elbow_or_hinge` (the 2-DoF elbow, or the hinge when the motion does not
+  identify the 2-DoF axes but fits a hinge), no projection. For users: these joints are hinges, the
+  1-DoF columns above are the method for them; this column shows the default does not break on them.
 """
 
 from __future__ import annotations
@@ -167,6 +171,19 @@ def armtrack_online_known_axes(tr: PairTrial) -> tuple[np.ndarray, np.ndarray]:
     j_f = np.broadcast_to(axes.j_forearm, (n, 3))
     p = project_hinge(qmult(qconj(q_u), q_c), j_u, j_f, online=True, dt_s=tr.dt)
     return q_u, qmult(q_u, p.q_rel)
+
+
+def armtrack_process_default(tr: PairTrial) -> tuple[np.ndarray, np.ndarray]:
+    """``armtrack process``'s default heading path: 2-DoF elbow, hinge where the data say hinge."""
+    from armtrack.kinematics.joint_model import correct_heading_elbow_or_hinge
+
+    q_u = offline_orientation(tr.upper.acc, tr.upper.gyr, tr.dt)
+    q_f = offline_orientation(tr.forearm.acc, tr.forearm.gyr, tr.dt)
+    r = correct_heading_elbow_or_hinge(
+        tr.t, q_u, q_f, tr.upper.gyr, tr.forearm.gyr, tr.upper.acc, tr.forearm.acc
+    )
+    tr.meta["process_default_model"] = r.model
+    return q_u, r.q_world_from_forearm
 
 
 def armtrack_offline_heading(tr: PairTrial) -> tuple[np.ndarray, np.ndarray]:

@@ -48,6 +48,7 @@ PAIR_METHODS = (
     "armtrack_offline",
     "armtrack_online",
     "armtrack_online_known_axes",
+    "armtrack_process_default",
 )
 
 
@@ -73,6 +74,7 @@ def score_pair(tr: data.PairTrial, method: str) -> float:
         "armtrack_offline_heading": anchors.armtrack_offline_heading,
         "armtrack_online_heading": anchors.armtrack_online_heading,
         "armtrack_online_known_axes": anchors.armtrack_online_known_axes,
+        "armtrack_process_default": anchors.armtrack_process_default,
     }[method]
     q_u, q_f = fn(tr)
     if method == "report" and tr.metric == "relative":

@@ -34,10 +34,10 @@ from armtrack.kinematics.calibration import Calibration, auto_calibration
 from armtrack.kinematics.elbow2dof import (
     Elbow2DofAxes,
     OnlineElbowHeadingCorrector,
-    correct_heading_elbow_offline,
 )
 from armtrack.kinematics.forward import positions_from_segments
 from armtrack.kinematics.heading import OnlineHeadingCorrector, correct_heading_offline
+from armtrack.kinematics.joint_model import correct_heading_elbow_or_hinge
 
 FloatArray = NDArray[np.float64]
 ProgressFn = Callable[[float, str], None]
@@ -193,10 +193,10 @@ def _correct_heading(
     if joint == "elbow":
         if online:
             return OnlineElbowHeadingCorrector(rec.dt_s).process(*args, t=rec.t), None
-        result = correct_heading_elbow_offline(rec.t, *args)
-        if not result.axes.excited:
-            notes.append(f"elbow axes: {result.axes.message}")
-        return result.q_world_from_forearm, result.axes
+        result = correct_heading_elbow_or_hinge(rec.t, *args)
+        if result.note:
+            notes.append(result.note)
+        return result.q_world_from_forearm, result.elbow_axes
     if online:
         return OnlineHeadingCorrector(rec.dt_s, dof=1).process(*args, t=rec.t), None
     hinge = correct_heading_offline(rec.t, *args, dof=1)

@@ -1,0 +1,56 @@
+"""Elbow-model selection: the 2-DoF elbow where the motion identifies it, the hinge where it is one."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from armtrack.kinematics.joint_model import correct_heading_elbow_or_hinge
+from armtrack.pipeline.process import process_recording
+from armtrack.sources.simulator import simulate
+from test_heading_synth import make, rel_error_deg
+
+
+def test_a_hinge_the_2dof_fit_cannot_resolve_takes_the_hinge_model():
+    """Hinge data with a random axis and little upper-arm motion: the 2-DoF twist search is ambiguous
+    (axes not identified) and its result leaves more of the relative rate unexplained than the hinge's,
+    whose correction removes the drift."""
+    s = make(seed=0, seconds=60.0, dt=0.02, dof=1, upper_amp=0.05)
+    r = correct_heading_elbow_or_hinge(s.t, s.q_u, s.q_f, s.gyr_u, s.gyr_f)
+    err = rel_error_deg(s.q_u, r.q_world_from_forearm, s.q_u_true, s.q_f_true)
+    before = rel_error_deg(s.q_u, s.q_f, s.q_u_true, s.q_f_true)
+    assert not r.elbow_axes.excited
+    assert r.model == "hinge", r.note
+    assert "hinge heading correction used" in r.note and "unexplained relative rate" in r.note
+    assert np.mean(err[s.t > 10]) < 2.0 < np.mean(before[s.t > 10])
+
+
+def test_no_motion_keeps_the_2dof_result_and_says_why():
+    s = make(seed=1, seconds=20.0, dt=0.02, dof=1)
+    still = np.zeros_like(s.gyr_u)
+    q_u = np.repeat(s.q_u[:1], len(s.t), axis=0)
+    q_f = np.repeat(s.q_f[:1], len(s.t), axis=0)
+    r = correct_heading_elbow_or_hinge(s.t, q_u, q_f, still, still)
+    assert r.model == "elbow"
+    assert "2-DoF result kept" in r.note
+
+
+def test_a_real_elbow_keeps_the_2dof_model():
+    rec, truth = simulate("drinking", 40.0, seed=1)
+    res = process_recording(rec)
+    assert not any("hinge heading correction used" in n for n in res.notes), res.notes
+    err = np.abs(res.columns["elbow_angle_deg"] - np.degrees(truth.elbow_angle_rad))
+    assert np.mean(err[rec.t > 5]) < 2.0
+
+
+def test_unexplained_rate_of_the_right_model_is_zero():
+    """On exact hinge data the hinge residual is ~0; a 2-DoF plane containing the hinge axis too."""
+    from armtrack.kinematics.joint_model import unexplained_rate_rms
+
+    s = make(seed=2, seconds=20.0, dt=0.02, dof=1)
+    r_h = unexplained_rate_rms(s.q_u_true, s.q_f_true, s.gyr_u, s.gyr_f, s.j_u, None)
+    assert r_h < 0.02
+    perp = np.cross(s.j_f, [0.3, -0.5, 0.8])
+    r_2 = unexplained_rate_rms(s.q_u_true, s.q_f_true, s.gyr_u, s.gyr_f, s.j_u, perp)
+    assert r_2 < 0.02
+    wrong = unexplained_rate_rms(s.q_u_true, s.q_f_true, s.gyr_u, s.gyr_f, perp, None)
+    assert wrong > 0.1
