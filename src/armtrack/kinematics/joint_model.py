@@ -14,11 +14,15 @@ when its axes are *not* identified, the hinge correction, and compares how well 
 explains the measured relative angular velocity ``w_rel = R(q_upper_from_forearm) w_f - w_u`` (upper
 frame, moving samples): the 2-DoF model allows ``w_rel`` in the plane of ``j1`` and ``R j2``, the hinge
 only along ``j_u``; the rms of the rest is each model's residual (rad/s, :func:`unexplained_rate_rms`).
-The 2-DoF model has one degree of freedom more, so with a right heading its residual is the smaller;
-the hinge is taken only when it explains the motion at least as well, i.e. when the 2-DoF result went
-wrong (OpenAXES circle-150, a robot hinge: 2-DoF alone 41 deg, the selection 1.1 deg). Otherwise the
-2-DoF result stands with its warning (a Myo on a forearm that flexes without pronating: the 2-DoF
-prior of the pronation axis along the band's x still gives the right answer there). Which model was
+The hinge's residual has two components (perpendicular to a line), the 2-DoF's one (normal to a plane),
+so with the same isotropic noise ``r_hinge^2 = 2 r_2dof^2``: the hinge is taken when
+``r_hinge^2 <= 2 r_2dof^2``, i.e. when it explains the motion at least as well per constrained
+component. The 2-DoF model has one degree of freedom more, so with a right heading and real
+pronation its residual is far the smaller (simulated Myo flexion with pronation: 0.02 vs 0.35 rad/s);
+the hinge wins on a hinge, and where the 2-DoF result went wrong (the OpenAXES robot hinge: 2-DoF
+alone 1.5 / 41 / 1.9 deg, the selection 1.1 / 1.1 / 1.0). Otherwise the 2-DoF result stands with its
+warning (a Myo forearm that flexes without pronating: the 2-DoF prior of the pronation axis along the
+band's x still gives the right answer there). Which model was
 used, and both residuals, are reported (``model``, ``note``).
 
 Known limit: the 2-DoF fit assumes the forearm band's x axis lies along the forearm (the Myo's, the
@@ -96,7 +100,7 @@ def correct_heading_elbow_or_hinge(
     )
     r_hinge = unexplained_rate_rms(q_u, hinge.q_world_from_forearm, w_u, w_f, ha.j_upper, None)
     figures = f"unexplained relative rate: hinge {r_hinge:.3f}, 2-DoF {r_elbow:.3f} rad/s rms"
-    if r_hinge <= r_elbow:
+    if r_hinge**2 <= 2.0 * r_elbow**2:
         note = (
             f"elbow axes: {elbow.axes.message}; the motion is a hinge ({figures}): hinge heading"
             " correction used"
