@@ -56,7 +56,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         choices=("elbow", "hinge"),
         default="elbow",
         help="joint model for the heading-drift correction: elbow = flexion + pronation (2 DoF, "
-        "a forearm-worn band; default), hinge = 1 DoF",
+        "a forearm-worn band; default; offline it falls back to the hinge where the motion does not "
+        "identify the 2 DoF and a hinge explains it better, and says so), hinge = 1 DoF (IMUs not worn "
+        "like a Myo on a joint that moves as a hinge)",
     )
     p.add_argument(
         "--no-heading-correction",
