@@ -38,6 +38,7 @@ def test_a_real_elbow_keeps_the_2dof_model():
     rec, truth = simulate("drinking", 40.0, seed=1)
     res = process_recording(rec)
     assert not any("hinge heading correction used" in n for n in res.notes), res.notes
+    assert res.meta["heading_correction"] == "elbow"
     err = np.abs(res.columns["elbow_angle_deg"] - np.degrees(truth.elbow_angle_rad))
     assert np.mean(err[rec.t > 5]) < 2.0
 

@@ -136,9 +136,10 @@ def process_recording(
     if "upper" in quats and "forearm" in quats:
         q_u, q_f = quats["upper"], quats["forearm"]
         elbow_axes: Elbow2DofAxes | None = None
+        model_used = joint
         if method == "default" and heading_correction:
             report(0.6, "heading correction")
-            q_f, elbow_axes = _correct_heading(rec, q_u, q_f, joint, online, notes)
+            q_f, elbow_axes, model_used = _correct_heading(rec, q_u, q_f, joint, online, notes)
             quats["forearm"] = q_f
             _put_quat(cols, "forearm_quat", q_f)
         q_rel = qmult(qconj(q_u), q_f)
@@ -166,7 +167,7 @@ def process_recording(
     ordered = {k: cols[k] for k in _column_order(cols)}
     meta = {"method": method, "online": str(online).lower(), "orientation": orientation}
     if method == "default" and len(quats) == 2:
-        meta["heading_correction"] = joint if heading_correction else "none"
+        meta["heading_correction"] = model_used if heading_correction else "none"
     if calibration is not None:
         meta["calibration"] = calibration.method
         meta["calibrated"] = str(calibrated).lower()
@@ -178,31 +179,32 @@ def heading_consistent_orientations(
 ) -> tuple[FloatArray, FloatArray]:
     """Both sensors' ``q_world_from_sensor`` (6D VQF) in one world: the forearm heading-corrected."""
     quats, _ = _orientations(rec, "default", online, "vqf")
-    q_f, _ = _correct_heading(rec, quats["upper"], quats["forearm"], joint, online, [])
+    q_f, _, _ = _correct_heading(rec, quats["upper"], quats["forearm"], joint, online, [])
     return quats["upper"], q_f
 
 
 def _correct_heading(
     rec: Recording, q_u: FloatArray, q_f: FloatArray, joint: str, online: bool, notes: list[str]
-) -> tuple[FloatArray, Elbow2DofAxes | None]:
-    """The forearm's orientation with its heading drift relative to the upper arm removed, and the
+) -> tuple[FloatArray, Elbow2DofAxes | None, str]:
+    """The forearm's orientation with its heading drift relative to the upper arm removed, the
     2-DoF elbow axes the offline elbow correction found (None online or for the hinge model), for
-    :func:`auto_calibration` (which uses them when they are identified)."""
+    :func:`auto_calibration` (which uses them when they are identified), and the joint model used
+    (``joint``, or ``"hinge"`` where the elbow correction fell back to it)."""
     su, sf = rec.sensors["upper"], rec.sensors["forearm"]
     args = (q_u, q_f, su.gyr_rad_s, sf.gyr_rad_s, su.acc_m_s2, sf.acc_m_s2)
     if joint == "elbow":
         if online:
-            return OnlineElbowHeadingCorrector(rec.dt_s).process(*args, t=rec.t), None
+            return OnlineElbowHeadingCorrector(rec.dt_s).process(*args, t=rec.t), None, joint
         result = correct_heading_elbow_or_hinge(rec.t, *args)
         if result.note:
             notes.append(result.note)
-        return result.q_world_from_forearm, result.elbow_axes
+        return result.q_world_from_forearm, result.elbow_axes, result.model
     if online:
-        return OnlineHeadingCorrector(rec.dt_s, dof=1).process(*args, t=rec.t), None
+        return OnlineHeadingCorrector(rec.dt_s, dof=1).process(*args, t=rec.t), None, joint
     hinge = correct_heading_offline(rec.t, *args, dof=1)
     if not hinge.axes.excited:
         notes.append(f"hinge axis: {hinge.axes.message}")
-    return hinge.q_world_from_forearm, None
+    return hinge.q_world_from_forearm, None, joint
 
 
 def _default_calibration(
