@@ -122,10 +122,17 @@ def ring_pair(tr: PairTrial) -> tuple[np.ndarray, np.ndarray]:
     return q_u, qmult(q_u, q_rel)
 
 
+def offline_pair(tr: PairTrial) -> tuple[np.ndarray, np.ndarray]:
+    """Offline VQF 6D orientations of both sensors (armtrack's estimator path)."""
+    return (
+        offline_orientation(tr.upper.acc, tr.upper.gyr, tr.dt),
+        offline_orientation(tr.forearm.acc, tr.forearm.gyr, tr.dt),
+    )
+
+
 def armtrack_offline(tr: PairTrial, dof: int = 1, project: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Offline VQF -> heading correction -> hinge projection (upper arm kept as is, forearm corrected)."""
-    q_u = offline_orientation(tr.upper.acc, tr.upper.gyr, tr.dt)
-    q_f = offline_orientation(tr.forearm.acc, tr.forearm.gyr, tr.dt)
+    q_u, q_f = offline_pair(tr)
     hc = correct_heading_offline(
         tr.t, q_u, q_f, tr.upper.gyr, tr.forearm.gyr, tr.upper.acc, tr.forearm.acc, dof=dof
     )
@@ -158,8 +165,7 @@ def armtrack_online(tr: PairTrial, dof: int = 1, project: bool = True) -> tuple[
 
 def armtrack_online_known_axes(tr: PairTrial) -> tuple[np.ndarray, np.ndarray]:
     """Causal VQF -> online heading correction with axes known beforehand -> causal hinge projection."""
-    q_uo = offline_orientation(tr.upper.acc, tr.upper.gyr, tr.dt)
-    q_fo = offline_orientation(tr.forearm.acc, tr.forearm.gyr, tr.dt)
+    q_uo, q_fo = offline_pair(tr)
     axes = correct_heading_offline(
         tr.t, q_uo, q_fo, tr.upper.gyr, tr.forearm.gyr, tr.upper.acc, tr.forearm.acc, dof=1
     ).axes
@@ -177,8 +183,7 @@ def armtrack_process_default(tr: PairTrial) -> tuple[np.ndarray, np.ndarray]:
     """``armtrack process``'s default heading path: 2-DoF elbow, hinge where the data say hinge."""
     from armtrack.kinematics.joint_model import correct_heading_elbow_or_hinge
 
-    q_u = offline_orientation(tr.upper.acc, tr.upper.gyr, tr.dt)
-    q_f = offline_orientation(tr.forearm.acc, tr.forearm.gyr, tr.dt)
+    q_u, q_f = offline_pair(tr)
     r = correct_heading_elbow_or_hinge(
         tr.t, q_u, q_f, tr.upper.gyr, tr.forearm.gyr, tr.upper.acc, tr.forearm.acc
     )

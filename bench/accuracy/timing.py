@@ -14,18 +14,16 @@ from __future__ import annotations
 import sys
 
 import numpy as np
-from bench.accuracy import data, metrics
+from bench.accuracy import anchors, data, metrics
 
 from armtrack.core.quat import qconj, qmult
-from armtrack.estimation.vqf_estimator import offline_orientation
 from armtrack.kinematics.constraint_projection import swing_twist
 from armtrack.kinematics.heading import correct_heading_offline
 
 
 def lead_ms(tr: data.PairTrial) -> tuple[float, float, float]:
     """(lead ms, mean |error| deg, mean |error| after removing the fitted lead deg)."""
-    q_u = offline_orientation(tr.upper.acc, tr.upper.gyr, tr.dt)
-    q_f = offline_orientation(tr.forearm.acc, tr.forearm.gyr, tr.dt)
+    q_u, q_f = anchors.offline_pair(tr)
     hc = correct_heading_offline(
         tr.t, q_u, q_f, tr.upper.gyr, tr.forearm.gyr, tr.upper.acc, tr.forearm.acc, dof=1
     )
