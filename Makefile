@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV := .venv
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: demo test lint bench accuracy clean
+.PHONY: demo test lint bench accuracy ring clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -28,6 +28,9 @@ bench: $(STAMP)
 
 accuracy: $(STAMP)
 	$(VENV)/bin/python -m bench.accuracy
+
+ring: $(STAMP)
+	$(VENV)/bin/pip install -e ".[bench,ring]"
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis

@@ -19,7 +19,10 @@ def test_shoulder_decomposition_recomposes(q):
     q = normalize(q)
     plane, elev, rot = A.shoulder_angles_from_quat(q)
     assert np.all((elev >= 0) & (elev <= np.pi))
-    np.testing.assert_allclose(angle_between(A.quat_ref_from_humerus(plane, elev, rot), q), 0.0, atol=1e-7)
+    # exact except within the gimbal-lock band, where the documented merge moves it by <= ~2 x the band
+    err = angle_between(A.quat_ref_from_humerus(plane, elev, rot), q)
+    np.testing.assert_allclose(err[elev >= A.SHOULDER_LOCK_RAD], 0.0, atol=1e-7)
+    np.testing.assert_allclose(err, 0.0, atol=2 * A.SHOULDER_LOCK_RAD)
 
 
 @given(quats)

@@ -105,7 +105,7 @@ def ring_pair(tr: PairTrial) -> tuple[np.ndarray, np.ndarray]:
     """RING on the two-body chain [-1, 0]; returns (inclination of body 0, body 0 * rel)."""
     import ring
 
-    from armtrack.core.quat import qconj, qmult
+    from armtrack.core.quat import qmult
 
     X = np.zeros((1, len(tr.t), 2, 9))
     X[0, :, 0, :3] = tr.upper.acc
@@ -115,10 +115,11 @@ def ring_pair(tr: PairTrial) -> tuple[np.ndarray, np.ndarray]:
     net = ring.RING([-1, 0], tr.dt)
     yhat, _ = net.apply(X)
     yhat = np.asarray(yhat)[0]
-    # RING outputs q from body i to its parent in its own (qmt-like) convention: the body-to-parent
-    # quaternion is the inverse of our q_parent_from_body.
-    q_u = qconj(yhat[:, 0])
-    q_rel = qconj(yhat[:, 1])
+    # RING: yhat[:, i] is "the orientation from body i to its parent lam[i]" (ring.RING's docstring),
+    # i.e. q_parent_from_body in our convention: body 0 -> earth, body 1 -> body 0. (An earlier
+    # reading took the conjugate; that scored ~50 deg on every pair. Checked: rigid s3-s4 3.3 deg.)
+    q_u = yhat[:, 0]
+    q_rel = yhat[:, 1]
     return q_u, qmult(q_u, q_rel)
 
 

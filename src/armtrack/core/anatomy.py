@@ -81,6 +81,11 @@ def quat_mounting(twist_rad: float = 0.0) -> FloatArray:
     return qmult(_ry(twist_rad), Q_SEGMENT_FROM_SENSOR_DEFAULT)
 
 
+#: Elevation (rad) below which plane and axial rotation are reported as one axial rotation. Replacing
+#: ``Ry(plane) Rx(-e) Ry(rot)`` by ``Rx(-e) Ry(plane + rot)`` moves the orientation by at most ~2 e.
+SHOULDER_LOCK_RAD = 1e-6
+
+
 def shoulder_angles_from_quat(q_ref_from_humerus: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
     """ISB shoulder angles ``(plane, elevation, rotation)`` in rad from ``q_ref_from_humerus``.
 
@@ -98,7 +103,7 @@ def shoulder_angles_from_quat(q_ref_from_humerus: ArrayLike) -> tuple[FloatArray
     elevation = np.arctan2(np.hypot(r01, r21), r11)
     plane = np.arctan2(-r01, -r21)
     rotation = np.arctan2(-r10, r12)
-    locked = elevation < 1e-6
+    locked = elevation < SHOULDER_LOCK_RAD
     if np.any(locked):  # R = Ry(plane + rotation): report it all as axial rotation
         total = np.arctan2(2 * (x * z + w * y), 1 - 2 * (y * y + z * z))
         plane = np.where(locked, 0.0, plane)
