@@ -538,9 +538,7 @@ class OnlineElbowHeadingCorrector:
         was = self.initialized
         event = self._rest.update(g_u, g_f, dt)
         if event and was:
-            P00, P01, P11 = self._P
-            P01, P11, self._rate = hm.rest_transition(P01, P11, self._rate, event)
-            self._P = (P00, P01, P11)
+            self._P, self._rate = hm.rest_transition(self._P, self._rate, event)
         if was:
             self._step(q_u, q_f, g_u, g_f, dt)
         self._collect(q_u, q_f, g_u, g_f, dt)
@@ -555,14 +553,8 @@ class OnlineElbowHeadingCorrector:
             self._j1 = _unit(self.axes.flexion_upper).tolist()
             self._j2 = _unit(self.axes.pronation_forearm).tolist()
             self._axes_id = self.axes
-        P00, P01, P11 = self._P
-        rest = self._rest.at_rest
-        q1 = 0.0 if rest else hm.ANGLE_RW_RAD_SQRT_S**2
-        q2 = 0.0 if rest else hm.RATE_RW_RAD_S_SQRT_S**2
         self.delta_rad += self._rate * dt
-        p00 = P00 + 2 * dt * P01 + dt * dt * P11 + q1 * dt + q2 * dt**3 / 3
-        p01 = P01 + dt * P11 + q2 * dt * dt / 2
-        p11 = P11 + q2 * dt
+        p00, p01, p11 = hm.predict_drift(self._P, dt, self._rest.at_rest)
         ax = self.axes
         coef, sig = _sample_coefficients(
             q_u.tolist(), q_f.tolist(), g_u.tolist(), g_f.tolist(), self._j1, self._j2, ax.carrying_cos

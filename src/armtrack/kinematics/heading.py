@@ -366,7 +366,7 @@ class OnlineHeadingCorrector:
         self.initialized = False
         self.delta_rad = 0.0
         self._rate = 0.0
-        self._P = np.zeros((2, 2))
+        self._P = (0.0, 0.0, 0.0)  # covariance of [delta, rate]: (var, cov, var)
         self._cost = np.zeros(GRID_BINS)
         self._hist: list[tuple[float, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]] = []
         self._t = 0.0
@@ -428,7 +428,7 @@ class OnlineHeadingCorrector:
         rate = float((d[-1] - d[k]) / (t[-1] - t[k])) if t[-1] > t[k] else 0.0
         self.delta_rad = float(d[-1])
         self._rate = rate
-        self._P = np.diag([ONLINE_RESTART_STD_RAD**2, hm.INITIAL_RATE_STD_RAD_S**2 / 4])
+        self._P = (ONLINE_RESTART_STD_RAD**2, 0.0, hm.INITIAL_RATE_STD_RAD_S**2 / 4)
         self.initialized = True
         self._cost[:] = 0.0
 
@@ -449,9 +449,7 @@ class OnlineHeadingCorrector:
         self._collect(q_u, q_f, gyr_upper, gyr_forearm, acc_upper, acc_forearm, dt)
         event = self._rest.update(gyr_upper, gyr_forearm, dt)
         if event and self.initialized:
-            P = self._P
-            p01, p11, self._rate = hm.rest_transition(float(P[0, 1]), float(P[1, 1]), self._rate, event)
-            self._P = np.array([[P[0, 0], p01], [p01, p11]])
+            self._P, self._rate = hm.rest_transition(self._P, self._rate, event)
         if self.axes is not None:
             j_u, j_f = _axes_vectors(self.axes)
             self._step(qrotate(q_u, j_u), qrotate(q_f, j_f), dt)
@@ -478,17 +476,11 @@ class OnlineHeadingCorrector:
                 self.initialized = True
                 self.delta_rad = float(self._grid[best])
                 self._rate = 0.0
-                self._P = np.diag([np.deg2rad(4.0) ** 2, hm.INITIAL_RATE_STD_RAD_S**2])
+                self._P = (float(np.deg2rad(4.0)) ** 2, 0.0, hm.INITIAL_RATE_STD_RAD_S**2)
             return
         # predict: delta += rate dt; random walks on angle and rate (none at rest)
-        P = self._P
-        rest = self._rest.at_rest
-        q1 = 0.0 if rest else hm.ANGLE_RW_RAD_SQRT_S**2
-        q2 = 0.0 if rest else hm.RATE_RW_RAD_S_SQRT_S**2
         self.delta_rad += self._rate * dt
-        p00 = P[0, 0] + 2 * dt * P[0, 1] + dt * dt * P[1, 1] + q1 * dt + q2 * dt**3 / 3
-        p01 = P[0, 1] + dt * P[1, 1] + q2 * dt * dt / 2
-        p11 = P[1, 1] + q2 * dt
+        p00, p01, p11 = hm.predict_drift(self._P, dt, self._rest.at_rest)
         # update with the constraint residual (Huber-gated)
         d0 = np.array([self.delta_rad])
         if self.dof == 1:
@@ -511,7 +503,7 @@ class OnlineHeadingCorrector:
             self.delta_rad -= k0 * z
             self._rate -= k1 * z
             p00, p01, p11 = p00 - k0 * hs * p00, p01 - k0 * hs * p01, p11 - k1 * hs * p01
-        self._P = np.array([[p00, p01], [p01, p11]])
+        self._P = (p00, p01, p11)
         if abs(self.delta_rad) > 4 * np.pi:
             self.delta_rad = float(hm.wrap(self.delta_rad))
 

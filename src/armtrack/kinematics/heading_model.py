@@ -104,18 +104,35 @@ class RestTracker:
         return int(self.at_rest) - int(was)
 
 
-def rest_transition(p01: float, p11: float, rate: float, event: int) -> tuple[float, float, float]:
-    """The online filters' drift-rate state ``(P01, P11, rate)`` at a rest's start (+1) or end (-1).
-
-    As in :func:`smoothness_prior`: at a rest's start the rate becomes the rest rate,
-    ``N(0, REST_RATE_STD_RAD_S^2)``, independent of the rate before; at its end it is free again
-    (:data:`INITIAL_RATE_STD_RAD_S`). During the rest the filters add no process noise.
+def rest_transition(
+    P: tuple[float, float, float], rate: float, event: int
+) -> tuple[tuple[float, float, float], float]:
+    """The online filters' ``[delta, rate]`` covariance ``(P00, P01, P11)`` and rate at a rest's start
+    (``event`` +1) or end (-1), as in :func:`smoothness_prior`: at a rest's start the rate becomes the
+    rest rate, ``N(0, REST_RATE_STD_RAD_S^2)``, independent of the rate before; at its end it is free
+    again (:data:`INITIAL_RATE_STD_RAD_S`). During the rest :func:`predict_drift` adds no noise.
     """
+    p00, _, p11 = P
     if event > 0:
-        return 0.0, REST_RATE_STD_RAD_S**2, 0.0
+        return (p00, 0.0, REST_RATE_STD_RAD_S**2), 0.0
     if event < 0:
-        return 0.0, max(p11, INITIAL_RATE_STD_RAD_S**2), rate
-    return p01, p11, rate
+        return (p00, 0.0, max(p11, INITIAL_RATE_STD_RAD_S**2)), rate
+    return P, rate
+
+
+def predict_drift(P: tuple[float, float, float], dt_s: float, at_rest: bool) -> tuple[float, float, float]:
+    """Covariance ``(P00, P01, P11)`` of ``[delta, rate]`` after ``dt_s`` of ``delta += rate dt``, with
+    the angle and rate random walks (:data:`ANGLE_RW_RAD_SQRT_S`, :data:`RATE_RW_RAD_S_SQRT_S`); none
+    at rest."""
+    p00, p01, p11 = P
+    q1 = 0.0 if at_rest else ANGLE_RW_RAD_SQRT_S**2
+    q2 = 0.0 if at_rest else RATE_RW_RAD_S_SQRT_S**2
+    dt = dt_s
+    return (
+        p00 + 2 * dt * p01 + dt * dt * p11 + q1 * dt + q2 * dt**3 / 3,
+        p01 + dt * p11 + q2 * dt * dt / 2,
+        p11 + q2 * dt,
+    )
 
 
 def smoothness_prior(
