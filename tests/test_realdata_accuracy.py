@@ -100,3 +100,19 @@ def test_process_default_path_is_sane_on_hinges():
         f = metrics.relative_error_deg if tr.metric == "relative" else metrics.joint_angle_error_deg
         err = f(tr.t, *anchors.armtrack_process_default(tr), tr.q_true_upper, tr.q_true_forearm, tr.valid)
         assert err < 3.0, f"{tr.name}: {err:.2f} deg ({tr.meta['process_default_model']})"
+
+
+@pytest.mark.skipif(not (DATA / "openaxes").is_dir(), reason="../shared/data/openaxes absent")
+@pytest.mark.parametrize("run", ["circle-100", "circle-150"])
+def test_openaxes_online_keeps_a_horizontal_axis_sign(run):
+    """OpenAXES's hinge axis is horizontal and the robot turns the pair mostly about the vertical, the
+    case where the rates alone hardly tell the axis sign. With each accelerometer read in its
+    gyroscope's frame (a ~2 deg change of the data) the online filter took the mirror heading at a
+    re-solve (5.9 / 92.8 deg) until the joint centre's acceleration joined the sign test."""
+    from bench.accuracy import anchors, data, metrics
+    from bench.accuracy.sensor_frames import acc_in_gyro_frame
+
+    tr = acc_in_gyro_frame(next(t for t in data.load_openaxes() if t.name.endswith(run)))
+    q_u, q_f = anchors.armtrack_online(tr)
+    err = metrics.joint_angle_error_deg(tr.t, q_u, q_f, tr.q_true_upper, tr.q_true_forearm, tr.valid)
+    assert err < 1.0, f"{tr.name}: online {err:.2f} deg"

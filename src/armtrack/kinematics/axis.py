@@ -164,14 +164,23 @@ def fix_axis_signs(
     q_world_from_forearm: ArrayLike,
     gyr_upper_rad_s: ArrayLike | None = None,
     gyr_forearm_rad_s: ArrayLike | None = None,
+    acc_upper_m_s2: ArrayLike | None = None,
+    acc_forearm_m_s2: ArrayLike | None = None,
+    dt_s: float | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """Flip ``j_forearm`` if needed so that both axes are one physical direction.
 
     First test (heading-free): the world directions ``q_world_from_upper j_u`` and
     ``q_world_from_forearm j_f`` must share their vertical component. It is decisive unless the
-    axis stays near horizontal; then, with gyroscopes given, the second test picks the sign whose
-    per-sample heading match (``Rz(d_t) a_f = a_u``) makes the world relative angular rate
-    ``Rz(d_t) q_f w_f - q_u w_u`` parallel to the axis, as a hinge requires.
+    axis stays near horizontal. A horizontal axis fits both signs, with headings 180 deg apart; then,
+    with gyroscopes given, each sign's per-sample heading match (``Rz(d_t) a_f = a_u``) is scored by
+    how far it leaves the world relative angular rate ``Rz(d_t) q_f w_f - q_u w_u`` from parallel to
+    the axis, as a hinge requires. That test is weak when the two segments turn together mostly about
+    the vertical (a turn about the vertical looks the same after a 180 deg heading flip). With
+    accelerometers (and ``dt_s``) given, the joint centre's specific force, one physical vector seen
+    from both sensors (:mod:`armtrack.kinematics.joint_centre`), is scored the same way on its
+    horizontal part, which a heading flip reverses. The sign kept is the one with the smaller product
+    of the scores' ratios (each test's evidence counted once, scale-free).
     """
     q_u = np.asarray(q_world_from_upper, dtype=float)
     q_f = np.asarray(q_world_from_forearm, dtype=float)
@@ -181,17 +190,59 @@ def fix_axis_signs(
     decisive = abs(float(np.sum(zz))) > 0.5 * float(np.sum(np.abs(zz))) and float(np.mean(np.abs(zz))) > 0.02
     if decisive or gyr_upper_rad_s is None or gyr_forearm_rad_s is None:
         return (j_upper, -j_forearm) if float(np.sum(zz)) < 0 else (j_upper, j_forearm)
-    w_u = qrotate(q_u, np.asarray(gyr_upper_rad_s, dtype=float))
-    w_f = qrotate(q_f, np.asarray(gyr_forearm_rad_s, dtype=float))
+    g_u, g_f, a_up, a_fo = gyr_upper_rad_s, gyr_forearm_rad_s, acc_upper_m_s2, acc_forearm_m_s2
+    evidence = horizontal_sign_evidence(j_upper, j_forearm, q_u, q_f, g_u, g_f, a_up, a_fo, dt_s)
+    return (j_upper, j_forearm) if sum(evidence) <= 0 else (j_upper, -j_forearm)
+
+
+def horizontal_sign_evidence(
+    j_upper: FloatArray,
+    j_forearm: FloatArray,
+    q_world_from_upper: ArrayLike,
+    q_world_from_forearm: ArrayLike,
+    gyr_upper_rad_s: ArrayLike,
+    gyr_forearm_rad_s: ArrayLike,
+    acc_upper_m_s2: ArrayLike | None = None,
+    acc_forearm_m_s2: ArrayLike | None = None,
+    dt_s: float | None = None,
+) -> tuple[float, float]:
+    """``log(score(+) / score(-))`` of the rate test and of the acceleration test (:func:`fix_axis_signs`).
+
+    ``+`` keeps ``j_forearm``, ``-`` flips it; a negative figure favours keeping it, near 0 means the
+    test cannot tell. The acceleration figure is 0 without accelerometers.
+    """
+    q_u = np.asarray(q_world_from_upper, dtype=float)
+    q_f = np.asarray(q_world_from_forearm, dtype=float)
+    g_u = np.asarray(gyr_upper_rad_s, dtype=float)
+    g_f = np.asarray(gyr_forearm_rad_s, dtype=float)
+    a_u = qrotate(q_u, j_upper)
+    a_f = qrotate(q_f, j_forearm)
+    w_u = qrotate(q_u, g_u)
+    w_f = qrotate(q_f, g_f)
     hu = np.hypot(a_u[:, 0], a_u[:, 1])
-    scores = []
+    c_u = c_f = None
+    if acc_upper_m_s2 is not None and acc_forearm_m_s2 is not None and dt_s is not None:
+        from armtrack.kinematics.joint_centre import estimate_joint_centre, joint_centre_acceleration
+
+        jc = estimate_joint_centre(acc_upper_m_s2, g_u, acc_forearm_m_s2, g_f, dt_s, j_upper, j_forearm)
+        c_u = qrotate(q_u, joint_centre_acceleration(acc_upper_m_s2, g_u, jc.r_upper, dt_s))
+        c_f = qrotate(q_f, joint_centre_acceleration(acc_forearm_m_s2, g_f, jc.r_forearm, dt_s))
+    scores: list[tuple[float, float]] = []
     for s in (1.0, -1.0):
         d = np.arctan2(a_u[:, 1], a_u[:, 0]) - np.arctan2(s * a_f[:, 1], s * a_f[:, 0])
         c, sn = np.cos(d), np.sin(d)
         wf = np.stack([c * w_f[:, 0] - sn * w_f[:, 1], sn * w_f[:, 0] + c * w_f[:, 1], w_f[:, 2]], axis=1)
-        res = np.linalg.norm(np.cross(wf - w_u, a_u), axis=1)
-        scores.append(float(np.sum(hu * res)))
-    return (j_upper, j_forearm) if scores[0] <= scores[1] else (j_upper, -j_forearm)
+        rate_score = float(np.sum(hu * np.linalg.norm(np.cross(wf - w_u, a_u), axis=1)))
+        acc_score = 1.0
+        if c_u is not None and c_f is not None:
+            cf = np.stack([c * c_f[:, 0] - sn * c_f[:, 1], sn * c_f[:, 0] + c * c_f[:, 1]], axis=1)
+            acc_score = float(np.sum(hu * np.linalg.norm(cf - c_u[:, :2], axis=1)))
+        scores.append((rate_score, acc_score))
+
+    def log_ratio(k: int) -> float:
+        return float(np.log(max(scores[0][k], 1e-300)) - np.log(max(scores[1][k], 1e-300)))
+
+    return log_ratio(0), log_ratio(1)
 
 
 def estimate_hinge_axes(
@@ -206,8 +257,9 @@ def estimate_hinge_axes(
 ) -> HingeAxes:
     """Estimate a hinge's axis in both sensor frames from any motion (see module docstring).
 
-    ``acc_*`` are accepted for interface symmetry and currently unused (the gyro constraint alone is
-    heading-free and robust to the soft-tissue accelerations of armbands). ``dt_s`` converts the count
+    The axes are fitted on the gyroscopes alone (heading-free and robust to the soft-tissue
+    accelerations of armbands); ``acc_*``, when given, help only to tell the relative sign of a
+    near-horizontal axis (:func:`fix_axis_signs`). ``dt_s`` converts the count
     of moving samples into seconds for the excitation check. ``j_init`` adds a starting guess.
     """
     w_u = _check_rates("gyr_upper_rad_s", gyr_upper_rad_s)
@@ -241,7 +293,9 @@ def estimate_hinge_axes(
     assert best is not None
     ju, jf, _, info, e = best
     if q_world_from_upper is not None and q_world_from_forearm is not None:
-        ju, jf = fix_axis_signs(ju, jf, q_world_from_upper, q_world_from_forearm, w_u, w_f)
+        ju, jf = fix_axis_signs(
+            ju, jf, q_world_from_upper, q_world_from_forearm, w_u, w_f, acc_upper_m_s2, acc_forearm_m_s2, dt_s
+        )
         sign_note = ""
     else:
         sign_note = "; relative axis sign not fixed (no orientations given)"

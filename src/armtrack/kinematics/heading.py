@@ -410,7 +410,7 @@ class OnlineHeadingCorrector:
         a_u, a_f = (acc[:, :3], acc[:, 3:]) if np.isfinite(acc).all() else (None, None)
         axes = self._given_axes
         if axes is None:
-            axes = _estimate_axes(self.dof, g_u, g_f, q_u, q_f, None, None, self.dt_s)
+            axes = _estimate_axes(self.dof, g_u, g_f, q_u, q_f, a_u, a_f, self.dt_s)
             if not axes.excited:
                 return
             prev, self._prev_fit = self._prev_fit, axes
