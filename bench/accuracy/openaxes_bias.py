@@ -5,9 +5,10 @@
 The metric compares rotation angles of the IMUs' relative orientation with the links' (the IMU-to-link
 alignment is not given). Prints, per run and method, the mean *signed* error, its standard deviation
 and the mean signed error in bins of the true joint angle. A constant positive error in every bin
-(including near 0 deg, where the links are aligned) is an offset between the two IMUs' mountings on
-their links about the hinge: it is a property of the mounting, not observable from inertial data, and
-it is carried by every method alike.
+(including near 0 deg, where the links are aligned) is an offset between the frames the two estimates
+live in and the links', carried by every method alike. ``bench.accuracy.sensor_frames`` splits it:
+about +0.3 deg is the IMUs' mounting twist about the hinge, the rest the accelerometers' own
+calibration (frames 1.4-3 deg off their gyroscopes', 3.5-4 % off g at rest).
 """
 
 from __future__ import annotations
