@@ -10,10 +10,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from armtrack.core.quat import heading_quat, qconj, qmult, qrotate, quat_from_axis_angle
+from armtrack.core.quat import heading_quat, qmult
 from armtrack.kinematics.axis import fix_axis_signs, horizontal_sign_evidence
-
-G = np.array([0.0, 0.0, 9.81])
+from synth_hinge import hinge_pair
 
 
 def _horizontal_hinge(seconds=20.0, dt=0.01, seed=0):
@@ -22,27 +21,16 @@ def _horizontal_hinge(seconds=20.0, dt=0.01, seed=0):
     t = np.arange(0, seconds, dt)
     yaw = 0.9 * np.sin(2 * np.pi * 0.21 * t + rng.uniform(0, 6)) + 0.4 * np.sin(2 * np.pi * 0.43 * t)
     theta = 0.8 * np.sin(2 * np.pi * 0.33 * t + rng.uniform(0, 6)) + 1.0
-    x, z = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])
-    q_u = quat_from_axis_angle(z, yaw)
-    q_f = qmult(q_u, quat_from_axis_angle(x, theta))
     p_u = np.stack([0.3 * np.sin(2 * np.pi * 0.3 * t), 0.2 * np.cos(2 * np.pi * 0.45 * t), 0 * t], axis=1)
-    r_u, r_f = np.array([0.02, 0.25, 0.0]), np.array([0.03, -0.2, 0.01])
-    p_f = p_u + qrotate(q_u, r_u) - qrotate(q_f, r_f)
-
-    def specific_force(p, q):
-        return qrotate(qconj(q), np.gradient(np.gradient(p, dt, axis=0), dt, axis=0) + G)
-
-    gyr_u = np.stack([0 * t, 0 * t, np.gradient(yaw, dt)], axis=1)
-    gyr_f = qrotate(quat_from_axis_angle(x, -theta), gyr_u) + np.outer(np.gradient(theta, dt), x)
-    q_f_meas = qmult(heading_quat(np.deg2rad(25.0) + np.deg2rad(0.5) * t), q_f)  # arbitrary, drifting heading
-    sl = slice(3, -3)
-    n = len(t[sl])
+    x = np.array([1.0, 0.0, 0.0])
+    s = hinge_pair(t, yaw, theta, x, p_u, np.array([0.02, 0.25, 0.0]), np.array([0.03, -0.2, 0.01]))
+    q_f_meas = qmult(heading_quat(np.deg2rad(25.0) + np.deg2rad(0.5) * s.t), s.q_f)  # arbitrary, drifting
 
     def noisy(v, std):
-        return v[sl] + rng.normal(scale=std, size=(n, 3))
+        return v + rng.normal(scale=std, size=v.shape)
 
-    acc_u, acc_f = noisy(specific_force(p_u, q_u), 0.05), noisy(specific_force(p_f, q_f), 0.05)
-    return dt, q_u[sl], q_f_meas[sl], noisy(gyr_u, 0.01), noisy(gyr_f, 0.01), acc_u, acc_f
+    g_u, g_f = noisy(s.gyr_u, 0.01), noisy(s.gyr_f, 0.01)
+    return dt, s.q_u, q_f_meas, g_u, g_f, noisy(s.acc_u, 0.05), noisy(s.acc_f, 0.05)
 
 
 @pytest.mark.parametrize("start_sign", [1.0, -1.0])

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from armtrack.core.quat import heading_quat, qconj, qmult, qrotate, quat_from_axis_angle
+from armtrack.core.quat import heading_quat, qconj, qmult
 from armtrack.kinematics import heading
 from armtrack.kinematics.axis import HingeAxes
-
-G = np.array([0.0, 0.0, 9.81])
+from synth_hinge import hinge_pair
 
 
 def _vertical_hinge(seconds=30.0, dt=0.01, seed=0):
@@ -17,22 +16,11 @@ def _vertical_hinge(seconds=30.0, dt=0.01, seed=0):
     t = np.arange(0, seconds, dt)
     yaw = 0.8 * np.sin(2 * np.pi * 0.23 * t + rng.uniform(0, 6)) + 0.5 * np.sin(2 * np.pi * 0.41 * t)
     theta = 0.9 * np.sin(2 * np.pi * 0.37 * t + rng.uniform(0, 6)) + 1.0
-    z = np.array([0.0, 0.0, 1.0])
-    q_u = quat_from_axis_angle(z, yaw)
-    q_f = qmult(q_u, quat_from_axis_angle(z, theta))
     p_u = np.stack([0.3 * np.sin(2 * np.pi * 0.3 * t), 0.25 * np.cos(2 * np.pi * 0.45 * t), 0 * t], axis=1)
-    r_u, r_f = np.array([0.25, 0.02, 0.0]), np.array([-0.2, 0.03, 0.0])
-    p_f = p_u + qrotate(q_u, r_u) - qrotate(q_f, r_f)
-
-    def sf(p, q):
-        return qrotate(qconj(q), np.gradient(np.gradient(p, dt, axis=0), dt, axis=0) + G)
-
-    gyr_u = np.stack([0 * t, 0 * t, np.gradient(yaw, dt)], axis=1)
-    gyr_f = np.stack([0 * t, 0 * t, np.gradient(yaw + theta, dt)], axis=1)
-    drift = np.deg2rad(0.6) * t  # forearm filter's heading drifts away
-    q_f_meas = qmult(heading_quat(drift), q_f)
-    sl = slice(3, -3)
-    return t[sl], q_u[sl], q_f[sl], q_f_meas[sl], gyr_u[sl], gyr_f[sl], sf(p_u, q_u)[sl], sf(p_f, q_f)[sl]
+    z = np.array([0.0, 0.0, 1.0])
+    s = hinge_pair(t, yaw, theta, z, p_u, np.array([0.25, 0.02, 0.0]), np.array([-0.2, 0.03, 0.0]))
+    q_f_meas = qmult(heading_quat(np.deg2rad(0.6) * s.t), s.q_f)  # forearm filter's heading drifts away
+    return s.t, s.q_u, s.q_f, q_f_meas, s.gyr_u, s.gyr_f, s.acc_u, s.acc_f
 
 
 def _rel_heading_err_deg(q_u, q_f_corr, q_f_true):
