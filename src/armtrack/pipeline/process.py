@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 
 from armtrack.core.quat import qconj, qmult, quat_from_roll_pitch_yaw, roll_pitch_yaw_from_quat
 from armtrack.core.recording import Recording
+from armtrack.estimation.accelerometer_check import rest_norm_check
 from armtrack.estimation.report import ReportEstimator, arm_vector, elbow_angle_from_arm_vectors
 from armtrack.estimation.vqf_estimator import OnboardEstimator, VqfEstimator, offline_orientation
 from armtrack.kinematics.angles import joint_angles_from_segments, segment_orientations
@@ -124,6 +125,10 @@ def process_recording(
     notes: list[str] = []
     for name in rec.sensor_names:
         _put_quat(cols, f"{name}_quat", quats[name])
+        s = rec.sensors[name]
+        check = rest_norm_check(s.acc_m_s2, s.gyr_rad_s, rec.dt_s, sensor=name)
+        if check is not None and check.message:
+            notes.append(check.message)
     if "upper" in quats:
         if method == "report":
             roll, pitch, yaw = eulers["upper"].T
