@@ -39,6 +39,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from armtrack.core.arrays import check_series as _check_rates
 from armtrack.core.quat import qrotate
+from armtrack.kinematics.joint_centre import estimate_joint_centre, joint_centre_acceleration
 
 FloatArray = NDArray[np.float64]
 
@@ -190,8 +191,17 @@ def fix_axis_signs(
     decisive = abs(float(np.sum(zz))) > 0.5 * float(np.sum(np.abs(zz))) and float(np.mean(np.abs(zz))) > 0.02
     if decisive or gyr_upper_rad_s is None or gyr_forearm_rad_s is None:
         return (j_upper, -j_forearm) if float(np.sum(zz)) < 0 else (j_upper, j_forearm)
-    g_u, g_f, a_up, a_fo = gyr_upper_rad_s, gyr_forearm_rad_s, acc_upper_m_s2, acc_forearm_m_s2
-    evidence = horizontal_sign_evidence(j_upper, j_forearm, q_u, q_f, g_u, g_f, a_up, a_fo, dt_s)
+    evidence = horizontal_sign_evidence(
+        j_upper,
+        j_forearm,
+        q_u,
+        q_f,
+        gyr_upper_rad_s,
+        gyr_forearm_rad_s,
+        acc_upper_m_s2,
+        acc_forearm_m_s2,
+        dt_s,
+    )
     return (j_upper, j_forearm) if sum(evidence) <= 0 else (j_upper, -j_forearm)
 
 
@@ -222,8 +232,6 @@ def horizontal_sign_evidence(
     hu = np.hypot(a_u[:, 0], a_u[:, 1])
     c_u = c_f = None
     if acc_upper_m_s2 is not None and acc_forearm_m_s2 is not None and dt_s is not None:
-        from armtrack.kinematics.joint_centre import estimate_joint_centre, joint_centre_acceleration
-
         jc = estimate_joint_centre(acc_upper_m_s2, g_u, acc_forearm_m_s2, g_f, dt_s, j_upper, j_forearm)
         c_u = qrotate(q_u, joint_centre_acceleration(acc_upper_m_s2, g_u, jc.r_upper, dt_s))
         c_f = qrotate(q_f, joint_centre_acceleration(acc_forearm_m_s2, g_f, jc.r_forearm, dt_s))
