@@ -1,6 +1,6 @@
 """Each IMU's accelerometer frame against its gyroscope frame, seen through the optical truth (diagnosis).
 
-    python -m bench.accuracy.sensor_frames [--only openaxes|diodem]
+    python -m bench.accuracy.sensor_frames [--only openaxes|diodem|foam]
 
 A 6D filter takes its inclination from the accelerometer and integrates the gyroscope: when the two
 sensing frames are not one frame (axis misalignment inside the IMU, accelerometer bias or scale
@@ -12,8 +12,10 @@ per IMU and with the truth (``q_world_from_link``):
 * ``R_acc``: the rotation taking gravity in the link frame to the accelerometer's reading (Kabsch on
   all valid samples; the robot's accelerations are small against g);
 
-and prints the angle between the two frames, ``| |a| - g |`` at rest, and the relative mounting twist
-left once both IMUs are read in their gyroscope frames. It then scores the methods on the same data
+and prints the angle between the two frames, ``| |a| - g |`` at rest, and what the truth itself
+scores when read in the two gyroscope frames: a perfect estimate of the IMUs' relative orientation,
+i.e. the floor the IMU-to-segment mounts put under every method (DIODEM's foam mounts: 5-11 deg).
+It then scores the methods on the same data
 with each accelerometer rotated into its gyroscope frame (:func:`acc_in_gyro_frame`, an oracle: it
 uses the truth, armtrack never does). Never used by armtrack; figures in docs/accuracy.md.
 """
@@ -25,7 +27,7 @@ import dataclasses
 import sys
 
 import numpy as np
-from bench.accuracy import data, metrics
+from bench.accuracy import anchors, data, metrics
 from scipy.spatial.transform import Rotation
 
 from armtrack.core.quat import qconj, qmult, qrotate, rotation_angle, unwrap_sign
@@ -81,14 +83,34 @@ def rest_norm_error_m_s2(imu: data.Imu, rest_rate_rad_s: float = np.deg2rad(2.0)
     return float(np.median(np.abs(np.linalg.norm(imu.acc[rest], axis=1) - G_M_S2))) if rest.any() else np.nan
 
 
+def truth_in_gyro_frames(tr: data.PairTrial) -> tuple[np.ndarray, np.ndarray, tuple[float, float]]:
+    """The truth read in the two gyroscope frames (``q_world_from_link * q_link_from_gyro``): a perfect
+    estimate of the IMUs' orientations, with the angle (deg) of each mount rotation."""
+    out, mounts = [], []
+    for imu, q in ((tr.upper, tr.q_true_upper), (tr.forearm, tr.q_true_forearm)):
+        link_from_gyro = fit_frames(tr.t, imu, q, tr.valid).gyro_from_link.inv()
+        mounts.append(float(np.rad2deg(link_from_gyro.magnitude())))
+        out.append(qmult(q, link_from_gyro.as_quat()[[3, 0, 1, 2]]))
+    return out[0], out[1], (mounts[0], mounts[1])
+
+
+def error_without_constant_mounts_deg(tr: data.PairTrial, q_u: np.ndarray, q_f: np.ndarray) -> float:
+    """Mean relative-orientation error (after 5 s) once the best constant rotation on each side is
+    removed: ``est ~ A true B`` with ``A``, ``B`` fitted on the truth (alternating chordal means)."""
+    m = tr.valid & (tr.t >= tr.t[0] + metrics.SKIP_S)
+    r_est = Rotation.from_quat(qmult(qconj(q_u), q_f)[m][:, [1, 2, 3, 0]])
+    r_true = Rotation.from_quat(qmult(qconj(tr.q_true_upper), tr.q_true_forearm)[m][:, [1, 2, 3, 0]])
+    a = Rotation.identity()
+    b = Rotation.identity()
+    for _ in range(10):
+        b = (r_true.inv() * a.inv() * r_est).mean()
+        a = (r_est * b.inv() * r_true.inv()).mean()
+    return float(np.rad2deg(np.mean(((a * r_true * b).inv() * r_est).magnitude())))
+
+
 def mounting_twist_bias_deg(tr: data.PairTrial) -> float:
     """Mean signed joint-angle error of the truth itself read in the two *gyroscope* frames (after 5 s)."""
-    q_link_from_gyro = [
-        fit_frames(tr.t, imu, q, tr.valid).gyro_from_link.inv().as_quat()[[3, 0, 1, 2]]
-        for imu, q in ((tr.upper, tr.q_true_upper), (tr.forearm, tr.q_true_forearm))
-    ]
-    q_u = qmult(tr.q_true_upper, q_link_from_gyro[0])
-    q_f = qmult(tr.q_true_forearm, q_link_from_gyro[1])
+    q_u, q_f, _ = truth_in_gyro_frames(tr)
     a_est = rotation_angle(qmult(qconj(q_u), q_f))
     a_true = rotation_angle(qmult(qconj(tr.q_true_upper), tr.q_true_forearm))
     m = tr.valid & (tr.t >= tr.t[0] + metrics.SKIP_S)
@@ -99,12 +121,16 @@ def main(argv: list[str] | None = None) -> int:
     from bench.accuracy import run
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--only", choices=("openaxes", "diodem"), default="openaxes")
+    ap.add_argument("--only", choices=("openaxes", "diodem", "foam"), default="openaxes")
     args = ap.parse_args(argv)
     if not data.available():
         print(f"data directory {data.DATA_ROOT} not found", file=sys.stderr)
         return 2
-    trials = data.load_openaxes() if args.only == "openaxes" else data.load_diodem(rigid=True)
+    trials = {
+        "openaxes": data.load_openaxes,
+        "diodem": lambda: data.load_diodem(rigid=True),
+        "foam": lambda: data.load_diodem(rigid=False),
+    }[args.only]()
     print("| trial | IMU | angle acc frame - gyro frame (deg) | rest abs(abs(a) - g) (m/s^2) |")
     print("|---|---|---|---|")
     for tr in trials:
@@ -113,6 +139,18 @@ def main(argv: list[str] | None = None) -> int:
             fr = fit_frames(tr.t, imu, q, tr.valid)
             ang = np.rad2deg(fr.acc_from_gyro.magnitude())
             print(f"| {tr.name} | {side} | {ang:.2f} | {rest_norm_error_m_s2(imu):.3f} |", flush=True)
+    print("\nThe truth read in the gyroscope frames (a perfect estimate of the IMUs' relative orientation):")
+    print("| trial | mount rotations (deg) | its score, the benchmark metric (deg) |\n|---|---|---|")
+    for tr in trials:
+        q_u, q_f, (m_u, m_f) = truth_in_gyro_frames(tr)
+        f = metrics.relative_error_deg if tr.metric == "relative" else metrics.joint_angle_error_deg
+        score = f(tr.t, q_u, q_f, tr.q_true_upper, tr.q_true_forearm, tr.valid)
+        print(f"| {tr.name} | {m_u:.1f} / {m_f:.1f} | {score:.2f} |", flush=True)
+    if args.only != "openaxes":
+        print("\narmtrack offline, error once a constant rotation on each side is removed (truth-fitted):")
+        for tr in trials:
+            q_u, q_f = anchors.armtrack_offline(tr)
+            print(f"  {tr.name}: {error_without_constant_mounts_deg(tr, q_u, q_f):.2f} deg", flush=True)
     if args.only == "openaxes":
         print("\nMean signed joint-angle error of the truth read in the gyroscope frames (deg):")
         for tr in trials:
