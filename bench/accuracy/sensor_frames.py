@@ -31,6 +31,7 @@ from bench.accuracy import anchors, data, metrics
 from scipy.spatial.transform import Rotation
 
 from armtrack.core.quat import qconj, qmult, qrotate, rotation_angle, unwrap_sign
+from armtrack.kinematics.axis import estimate_hinge_axes
 
 G_M_S2 = 9.81
 MIN_RATE_RAD_S = 0.2
@@ -152,9 +153,26 @@ def main(argv: list[str] | None = None) -> int:
             q_u, q_f = anchors.armtrack_offline(tr)
             print(f"  {tr.name}: {error_without_constant_mounts_deg(tr, q_u, q_f):.2f} deg", flush=True)
     if args.only == "openaxes":
-        print("\nMean signed joint-angle error of the truth read in the gyroscope frames (deg):")
+        print(
+            "\nThe joint-angle offset every method carries, predicted: the mounting twist (the truth read"
+            " in the gyroscope frames) plus the difference of the two accelerometer misalignments about"
+            " the hinge axis (armtrack's gyroscope fit), which shifts the joint angle one for one and which"
+            " no hinge constraint can see (deg):"
+        )
         for tr in trials:
-            print(f"  {tr.name}: {mounting_twist_bias_deg(tr):+.2f}")
+            ax = estimate_hinge_axes(
+                tr.upper.gyr, tr.forearm.gyr, tr.q_true_upper, tr.q_true_forearm, dt_s=tr.dt
+            )  # the truth's orientations only fix the axes' relative sign
+            sides = ((tr.upper, tr.q_true_upper, ax.j_upper), (tr.forearm, tr.q_true_forearm, ax.j_forearm))
+            about = [
+                float(np.rad2deg(fit_frames(tr.t, imu, q, tr.valid).acc_from_gyro.as_rotvec() @ j))
+                for imu, q, j in sides
+            ]
+            twist = mounting_twist_bias_deg(tr)
+            print(
+                f"  {tr.name}: twist {twist:+.2f} + misalignment {about[0]:+.2f} - {about[1]:+.2f}"
+                f" = {twist + about[0] - about[1]:+.2f}"
+            )
     print("\n| trial | " + " | ".join(f"{m} as recorded | {m} acc in gyro frame" for m in METHODS) + " |")
     print("|---" * (1 + 2 * len(METHODS)) + "|")
     for tr in trials:
