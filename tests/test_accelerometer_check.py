@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from armtrack.cli.main import main
 from armtrack.core.recording import GRAVITY_M_S2
-from armtrack.core.recording_csv import write_recording
+from armtrack.core.recording_csv import read_table_csv, write_recording
 from armtrack.estimation.accelerometer_check import MIN_REST_S, TOLERANCE, rest_norm_check
 from armtrack.sources.simulator import simulate
 
@@ -71,3 +71,9 @@ def test_process_tells_which_sensor_reads_off_g_and_keeps_the_data(tmp_path: Pat
     assert "forearm: while still" in out and "+5.0 %" in out
     assert "upper: while still" not in out  # the simulated upper band reads g: no note
     np.testing.assert_allclose(rec.sensors["forearm"].acc_m_s2, original * 1.05)  # nothing altered
+    # the note travels with the result file, also when the summary is silenced
+    assert main(["process", str(path), "--out", str(tmp_path / "quiet.csv"), "--quiet"]) == 0
+    assert capsys.readouterr().out == ""
+    _, meta = read_table_csv(tmp_path / "quiet.csv")
+    notes = [v for k, v in meta.items() if k.startswith("note_")]
+    assert any(v.startswith("forearm: while still") and "+5.0 %" in v for v in notes), notes

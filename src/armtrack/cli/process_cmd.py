@@ -115,7 +115,9 @@ def run(args: argparse.Namespace) -> int:
 
         save_calibration(result.calibration, args.save_calibration)
     progress.done()
-    write_table_csv(args.out, result.columns, meta={**result.meta, "source": str(args.recording)})
+    # the notes travel with the result (also under --quiet): one "# note_K: ..." header line each
+    notes = {f"note_{k}": " ".join(n.split()) for k, n in enumerate(result.notes, start=1)}
+    write_table_csv(args.out, result.columns, meta={**result.meta, "source": str(args.recording), **notes})
     if not args.quiet:
         _summary(result.columns, result.notes)
     return 0
