@@ -77,3 +77,12 @@ def test_process_tells_which_sensor_reads_off_g_and_keeps_the_data(tmp_path: Pat
     _, meta = read_table_csv(tmp_path / "quiet.csv")
     notes = [v for k, v in meta.items() if k.startswith("note_")]
     assert any(v.startswith("forearm: while still") and "+5.0 %" in v for v in notes), notes
+
+
+def test_only_still_stretches_count():
+    acc, gyr = _still(n=1000, norm=GRAVITY_M_S2 * 1.1)
+    gyr[::20] = 0.5  # a turn every 0.4 s: no still run reaches 0.5 s
+    assert rest_norm_check(acc, gyr, 0.02) is None
+    acc, gyr = _still(n=1000, norm=GRAVITY_M_S2 * 1.1)
+    acc += np.random.default_rng(3).normal(scale=2.0, size=acc.shape)  # shaken, not still
+    assert rest_norm_check(acc, gyr, 0.02) is None

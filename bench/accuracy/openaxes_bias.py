@@ -8,7 +8,7 @@ and the mean signed error in bins of the true joint angle. A constant positive e
 (including near 0 deg, where the links are aligned) is an offset between the frames the two estimates
 live in and the links', carried by every method alike. ``bench.accuracy.sensor_frames`` splits it:
 about +0.3 deg is the IMUs' mounting twist about the hinge, the rest the accelerometers' own
-calibration (frames 1.4-3 deg off their gyroscopes', 3.5-4 % off g at rest).
+misalignment to their gyroscopes (1.4-3 deg; about the hinge axis it shifts the joint angle).
 """
 
 from __future__ import annotations

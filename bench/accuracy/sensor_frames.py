@@ -163,7 +163,14 @@ def main(argv: list[str] | None = None) -> int:
             ax = estimate_hinge_axes(
                 tr.upper.gyr, tr.forearm.gyr, tr.q_true_upper, tr.q_true_forearm, dt_s=tr.dt
             )  # the truth's orientations only fix the axes' relative sign
-            sides = ((tr.upper, tr.q_true_upper, ax.j_upper), (tr.forearm, tr.q_true_forearm, ax.j_forearm))
+            # orient the axis so that the joint angle turns positively about it (the metric's sign):
+            # the truth's relative rotation vector, in the upper link frame, against j_u taken there
+            q_rel = qmult(qconj(tr.q_true_upper), tr.q_true_forearm)[tr.valid]
+            rotvec = Rotation.from_quat(q_rel[:, [1, 2, 3, 0]]).as_rotvec()
+            link_from_gyro = fit_frames(tr.t, tr.upper, tr.q_true_upper, tr.valid).gyro_from_link.inv()
+            sign = 1.0 if float(np.mean(rotvec @ link_from_gyro.apply(ax.j_upper))) >= 0 else -1.0
+            j_u, j_f = sign * ax.j_upper, sign * ax.j_forearm
+            sides = ((tr.upper, tr.q_true_upper, j_u), (tr.forearm, tr.q_true_forearm, j_f))
             about = [
                 float(np.rad2deg(fit_frames(tr.t, imu, q, tr.valid).acc_from_gyro.as_rotvec() @ j))
                 for imu, q, j in sides

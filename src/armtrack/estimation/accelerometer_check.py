@@ -1,17 +1,21 @@
-"""Does the accelerometer read g when the sensor is still? A check of the sensor's own calibration.
+"""Does the accelerometer read g when the sensor is still? A symptom check of its calibration.
 
-A 6D filter takes its inclination from the accelerometer, so an accelerometer bias or scale error
-``e`` (m/s^2) tilts every inclination it gives by up to ``atan(e / g)``; the arm angles inherit it and
-no fusion can see it (the heading corrections align gyroscope-defined axes, not accelerometers).
-At rest the reading is gravity alone, so ``|acc| - g`` there shows the error's component along
-gravity. On OpenAXES (ADXL355 accelerometers) it is 0.34-0.42 m/s^2 (3.5-4 %) and two thirds of every
-method's joint-angle error (docs/accuracy.md, round 5); the real Myo sessions read within 2 %.
+A 6D filter takes its inclination from the direction of the accelerometer's reading. At rest that
+reading is gravity alone, so its length should be g. A length off g says the accelerometer is not
+calibrated, and what that costs depends on the error: a uniform scale error changes only the length
+and tilts nothing, a bias along gravity neither; but a bias is one vector in the sensor frame, so in
+other poses it lies across gravity, and there a bias of that size tilts the inclination (and the arm
+angles) by up to ``atan(e / g)``; per-axis scale errors tilt too. The check cannot tell these apart,
+nor see a rotation between the accelerometer's and the gyroscope's axes (the larger error on
+OpenAXES, docs/accuracy.md round 5, whose accelerometers also read 3.4-4.3 % off g at rest); it
+tells the user that the sensor wants a calibration. The real Myo sessions read within 2 % of g.
 
-:func:`rest_norm_check` takes the samples whose angular rate is below :data:`REST_RATE_RAD_S` (VQF's
-rest threshold), needs :data:`MIN_REST_S` of them, and compares their median ``|acc|`` with g. Beyond
-:data:`TOLERANCE` (3 %: the sensitivity tolerance of MEMS accelerometers such as the Myo's MPU-9150
-family, per their datasheets) the result carries a message for the user. It only reports: the data
-are used as recorded.
+:func:`rest_norm_check` uses the still stretches: runs of at least :data:`MIN_RUN_S` in which the
+angular rate stays below :data:`REST_RATE_RAD_S` (VQF's rest threshold) and the reading within
+:data:`REST_ACC_M_S2` of the run's median (no shaking). It needs :data:`MIN_REST_S` of them in all,
+and compares their median length with g. Beyond :data:`TOLERANCE` (3 %: the sensitivity tolerance
+of MEMS accelerometers such as the Myo's MPU-9150 family, per their datasheets) the result carries a
+message. It only reports: the data are used as recorded.
 """
 
 from __future__ import annotations
@@ -20,20 +24,22 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from armtrack.core.arrays import check_series
 from armtrack.core.recording import GRAVITY_M_S2
 
 REST_RATE_RAD_S = math.radians(2.0)
+REST_ACC_M_S2 = 0.5
+MIN_RUN_S = 0.5
 MIN_REST_S = 1.0
 TOLERANCE = 0.03
 
 
 @dataclass(frozen=True)
 class AccelerometerCheck:
-    """Median ``|acc|`` at rest (m/s^2), its relative deviation from g, the rest time used (s), and a
-    message when the deviation exceeds :data:`TOLERANCE` (``None`` otherwise)."""
+    """Median ``|acc|`` while still (m/s^2), its relative deviation from g, the still time used (s),
+    and a message when the deviation exceeds :data:`TOLERANCE` (``None`` otherwise)."""
 
     rest_norm_m_s2: float
     deviation: float
@@ -42,8 +48,23 @@ class AccelerometerCheck:
 
     @property
     def tilt_deg(self) -> float:
-        """Inclination error an error of this size across gravity gives (deg)."""
+        """Inclination error a bias of this size gives where it lies across gravity (deg)."""
         return math.degrees(math.atan(abs(self.deviation)))
+
+
+def still_mask(acc: NDArray[np.float64], gyr: NDArray[np.float64], dt_s: float) -> NDArray[np.bool_]:
+    """Samples inside still runs (see module docstring)."""
+    slow = np.linalg.norm(gyr, axis=1) < REST_RATE_RAD_S
+    out = np.zeros(len(acc), dtype=bool)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], slow.astype(np.int8), [0]])))
+    min_len = max(2, math.ceil(MIN_RUN_S / dt_s))
+    for a, b in zip(edges[::2], edges[1::2], strict=True):  # runs [a, b) of slow samples
+        if b - a < min_len:
+            continue
+        run = acc[a:b]
+        calm = np.linalg.norm(run - np.median(run, axis=0), axis=1) < REST_ACC_M_S2
+        out[a:b] = calm
+    return out
 
 
 def rest_norm_check(
@@ -54,7 +75,7 @@ def rest_norm_check(
     gyr = check_series("gyr_rad_s", gyr_rad_s, len(acc))
     if not dt_s > 0:
         raise ValueError(f"dt_s must be positive, got {dt_s}")
-    rest = np.linalg.norm(gyr, axis=1) < REST_RATE_RAD_S
+    rest = still_mask(acc, gyr, dt_s)
     rest_s = float(rest.sum()) * dt_s
     if rest_s < MIN_REST_S:
         return None
@@ -65,9 +86,9 @@ def rest_norm_check(
         return check
     message = (
         f"{sensor}: while still ({rest_s:.1f} s), its accelerometer reads {norm:.2f} m/s^2 against"
-        f" g = {GRAVITY_M_S2:.2f} ({100 * dev:+.1f} %, beyond the {100 * TOLERANCE:.0f} % a calibrated"
-        f" accelerometer keeps): a bias or scale error of this size tilts the inclination, and the arm"
-        f" angles, by up to {check.tilt_deg:.1f} deg; calibrate the accelerometer (static poses) to"
-        " remove it"
+        f" g = {GRAVITY_M_S2:.2f} ({100 * dev:+.1f} %, beyond the {100 * TOLERANCE:.0f} % of a calibrated"
+        " accelerometer): it is not calibrated. A uniform scale error is harmless, but a bias of this"
+        f" size tilts the inclination, and the arm angles, by up to {check.tilt_deg:.1f} deg in poses"
+        " where it lies across gravity; calibrate the accelerometer (static poses)"
     )
     return AccelerometerCheck(norm, dev, rest_s, message)

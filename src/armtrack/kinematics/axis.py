@@ -219,7 +219,9 @@ def horizontal_sign_evidence(
     """``log(score(+) / score(-))`` of the rate test and of the acceleration test (:func:`fix_axis_signs`).
 
     ``+`` keeps ``j_forearm``, ``-`` flips it; a negative figure favours keeping it, near 0 means the
-    test cannot tell. The acceleration figure is 0 without accelerometers.
+    test cannot tell. The acceleration figure is 0 without accelerometers or when the joint centre
+    cannot be fitted (too little rotation); either figure is 0 for non-finite input and bounded by
+    ``log(1e9)`` in size.
     """
     q_u = np.asarray(q_world_from_upper, dtype=float)
     q_f = np.asarray(q_world_from_forearm, dtype=float)
@@ -232,9 +234,12 @@ def horizontal_sign_evidence(
     hu = np.hypot(a_u[:, 0], a_u[:, 1])
     c_u = c_f = None
     if acc_upper_m_s2 is not None and acc_forearm_m_s2 is not None and dt_s is not None:
-        jc = estimate_joint_centre(acc_upper_m_s2, g_u, acc_forearm_m_s2, g_f, dt_s, j_upper, j_forearm)
-        c_u = qrotate(q_u, joint_centre_acceleration(acc_upper_m_s2, g_u, jc.r_upper, dt_s))
-        c_f = qrotate(q_f, joint_centre_acceleration(acc_forearm_m_s2, g_f, jc.r_forearm, dt_s))
+        # no axes given: their shift along the axis would use the very sign under test; the fit's
+        # prior alone already puts both positions at one physical point of the axis line
+        jc = estimate_joint_centre(acc_upper_m_s2, g_u, acc_forearm_m_s2, g_f, dt_s)
+        if jc.message == "ok":  # else too little rotation: no acceleration evidence
+            c_u = qrotate(q_u, joint_centre_acceleration(acc_upper_m_s2, g_u, jc.r_upper, dt_s))
+            c_f = qrotate(q_f, joint_centre_acceleration(acc_forearm_m_s2, g_f, jc.r_forearm, dt_s))
     scores: list[tuple[float, float]] = []
     for s in (1.0, -1.0):
         d = np.arctan2(a_u[:, 1], a_u[:, 0]) - np.arctan2(s * a_f[:, 1], s * a_f[:, 0])
@@ -248,7 +253,11 @@ def horizontal_sign_evidence(
         scores.append((rate_score, acc_score))
 
     def log_ratio(k: int) -> float:
-        return float(np.log(max(scores[0][k], 1e-300)) - np.log(max(scores[1][k], 1e-300)))
+        keep, flip = scores[0][k], scores[1][k]
+        if not (np.isfinite(keep) and np.isfinite(flip)):
+            return 0.0  # non-finite input: no evidence either way
+        floor = 1e-9 * max(keep, flip, 1e-300)  # noise-free data: bounded, so one test cannot veto
+        return float(np.log(max(keep, floor)) - np.log(max(flip, floor)))
 
     return log_ratio(0), log_ratio(1)
 
@@ -349,6 +358,9 @@ def estimate_elbow_axes(
     The pronation axis is the forearm's long axis; for a Myo it is close to sensor x
     (``pronation_guess_forearm``). The forearm's angular rate along that axis, minus the upper arm's
     contribution, is the pronation rate; the flexion axis is the hinge fit of the remaining rates.
+    ``acc_*`` are not used: the 2-DoF constraint ``a1 . Rz(delta) a2 = c`` is blind to the flexion
+    axis's sign (a flip flips the fitted ``c``, not ``delta``), and the joint centre's acceleration
+    would need the true forearm rates, not the pronation-free ones fitted here.
     Returns the axes with the hinge fit's quality figures; the heading correction refines both axes.
     """
     w_u = _check_rates("gyr_upper_rad_s", gyr_upper_rad_s)
