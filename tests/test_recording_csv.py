@@ -329,3 +329,12 @@ def test_real_myo_data_in_deg_s_is_rejected(tmp_path: Path) -> None:
     write_recording(rec, tmp_path / "deg.csv")
     with pytest.raises(RecordingFormatError, match="deg/s"):
         read_recording(tmp_path / "deg.csv")
+
+
+@pytest.mark.parametrize("brk", ["\n", "\r", "\x0b", "\x0c", "\x1c", "\x85", "\u2028", "\u2029"])
+def test_metadata_with_any_line_break_is_refused(brk: str) -> None:
+    from armtrack.core.recording_csv import format_meta_lines
+
+    with pytest.raises(ValueError, match="one '# key: value' line"):
+        format_meta_lines({"source": f"a{brk}b"})
+    assert format_meta_lines({"source": "a b: c"}) == ["# source: a b: c"]

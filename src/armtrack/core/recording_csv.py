@@ -219,7 +219,8 @@ def format_meta_lines(meta: Mapping[str, object]) -> list[str]:
     out = []
     for key, value in meta.items():
         k, v = str(key).strip(), str(value).strip()
-        if not k or ":" in k or "\n" in k or "\r" in k or "\n" in v or "\r" in v:
+        breaks = any(x and x.splitlines() != [x] for x in (k, v))  # any line boundary, not only \n, \r
+        if not k or ":" in k or breaks:
             raise ValueError(f"metadata {key!r}: {value!r} cannot be written as one '# key: value' line")
         out.append(f"# {k}: {v}")
     return out
