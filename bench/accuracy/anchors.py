@@ -15,7 +15,8 @@ Every function takes a :class:`bench.accuracy.data.PairTrial` and returns the tw
   estimated online from the motion so far, + causal :func:`project_hinge` with the corrector's
   current axes.
 * ``armtrack_online_known_axes``: as ``armtrack_online`` but with the hinge axes known from the start
-  (fitted on the whole recording by the offline correction, as a saved calibration would give them);
+  (fitted on the whole recording by the offline correction, as axes fitted on an earlier recording of
+  the same mounting would be; the library takes them, the CLI does not);
   the heading is still corrected causally. This is the information ``vqf_1d_corr`` has: its Olsson
   axis is fitted on the whole recording, only its heading estimate is causal ('backward' windows).
 * ``armtrack_*_heading``: the same without the projection (heading correction only), for comparison.
