@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import math
 from collections.abc import AsyncIterator
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -374,3 +375,23 @@ def test_angles_are_nan_until_both_bands_have_sent() -> None:
     solver.update_sensor(sample("upper", 0.0, q_u))
     f = solver.frame(0.02)
     assert not math.isnan(f.shoulder_elevation_deg) and not math.isnan(f.elbow_flexion_deg)
+
+
+def test_heading_status_says_learning_until_the_motion_gives_the_axes_then_corrected() -> None:
+    """The user sees when the elbow's heading correction has started (and that it was off)."""
+    from armtrack.sources.simulator import simulate
+
+    rec, _ = simulate("random", 20.0, seed=2)
+    solver = VqfArmSolver(rec.dt_s)
+    assert solver.heading_status.startswith("elbow heading: learning")
+    su, sf = rec.sensors["upper"], rec.sensors["forearm"]
+    for k, t in enumerate(rec.t):
+        for name, s in (("upper", su), ("forearm", sf)):
+            solver.update_sensor(
+                SimpleNamespace(sensor=name, t_s=t, acc_m_s2=s.acc_m_s2[k], gyr_rad_s=s.gyr_rad_s[k])
+            )
+    solver.heading.flush()
+    assert solver.heading_status == "elbow heading: corrected from the elbow's constraint"
+    assert VqfArmSolver(rec.dt_s, heading_correction=False).heading_status.startswith(
+        "elbow heading: correction off"
+    )

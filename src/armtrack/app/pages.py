@@ -12,11 +12,12 @@ pipeline task, never a UI timer:
   polling timer sits between a sample's arrival and the screen, so the latency is processing only.
 * **Plots, frame counter, angles, calibration feedback** from the ring buffer at :data:`PLOT_HZ`;
   the plots only send their new points (:class:`~armtrack.app.plots.ScrollingPlots`).
-* **Band status** at :data:`STATUS_HZ`.
+* **Band status** and the **elbow-heading status** (learning the axes from the motion, or corrected)
+  at :data:`STATUS_HZ`.
 
 Markers for tests (NiceGUI ``User``: ``marker=``; browser: ``data-testid``): ``frame-counter`` (text
-``frames N | elbow X deg``), ``band-upper`` / ``band-forearm``, ``calib-message``, ``record-status``,
-``arm-scene``.
+``frames N | elbow X deg``), ``band-upper`` / ``band-forearm``, ``calib-message``, ``heading-status``,
+``record-status``, ``arm-scene``.
 """
 
 from __future__ import annotations
@@ -69,6 +70,13 @@ def _band_text(ctrl: LiveController, sensor: str) -> str:
     return f"{sensor}: {state} | battery {batt} | {b.rate_hz:.1f} Hz | gaps {b.gaps} ({b.lost_samples} lost)"
 
 
+def _heading_text(ctrl: LiveController) -> str:
+    pipe = ctrl.pipeline
+    if pipe is None:
+        return "elbow heading: not connected"
+    return str(getattr(pipe.solver, "heading_status", ""))
+
+
 def register_pages(ctrl: LiveController) -> None:
     """Define ``/`` and ``/replay`` for the session ``ctrl``."""
 
@@ -94,6 +102,7 @@ def register_pages(ctrl: LiveController) -> None:
                     ui.button("Reset heading", on_click=lambda: _reset_heading()).mark("reset-heading")
                     record_btn = ui.button("Record").mark("record")
                 calib = ui.label("not calibrated").mark("calib-message").classes("text-blue-800")
+                heading = ui.label(_heading_text(ctrl)).mark("heading-status").classes("text-sm")
                 record_status = ui.label("not recording").mark("record-status").classes("text-sm")
                 error = ui.label("").classes("text-red-700")
         plots = ScrollingPlots(
@@ -157,6 +166,7 @@ def register_pages(ctrl: LiveController) -> None:
             for s, label in bands.items():
                 label.text = _band_text(ctrl, s)
             error.text = ctrl.last_error
+            heading.text = _heading_text(ctrl)
             if ctrl.recording:
                 rec = ctrl.recorder
                 record_status.text = f"recording {rec.path} ({rec.samples_written} samples)"

@@ -41,6 +41,8 @@ class BackgroundHeadingCorrector:
         else:
             raise ValueError(f"unknown joint model {joint!r}; expected 'elbow' or 'hinge'")
         self.delta_rad = 0.0
+        #: whether the corrector has started correcting (it first learns the joint axes from the motion)
+        self.initialized = False
         self.dropped = 0
         self.updates = 0
         self.error: str = ""
@@ -73,6 +75,7 @@ class BackgroundHeadingCorrector:
                     return
                 self.corrector.update(*item)
                 self.delta_rad = float(self.corrector.delta_rad)
+                self.initialized = bool(self.corrector.initialized)
                 self.updates += 1
             except Exception as exc:  # keep the last good offset; say so once
                 if not self.error:
@@ -80,6 +83,18 @@ class BackgroundHeadingCorrector:
                 self.error = str(exc)
             finally:
                 self._queue.task_done()
+
+    @property
+    def status(self) -> str:
+        """One line for the user: is the forearm's heading corrected yet, or why not."""
+        if self.error:
+            return f"elbow heading: correction failed ({self.error}); keeping the last offset"
+        if not self.initialized:
+            return (
+                "elbow heading: learning the elbow's axes from the motion (move the upper arm in several"
+                " directions while bending the elbow); angles uncorrected until then"
+            )
+        return "elbow heading: corrected from the elbow's constraint"
 
     def flush(self) -> None:
         """Wait until everything queued so far is processed (tests, offline replay)."""

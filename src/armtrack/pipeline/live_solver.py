@@ -203,6 +203,13 @@ class VqfArmSolver:
         return q
 
     @property
+    def heading_status(self) -> str:
+        """One line for the user on the forearm's heading (see :class:`BackgroundHeadingCorrector`)."""
+        if self.heading is None:
+            return "elbow heading: correction off (each band keeps its own 6D heading)"
+        return str(self.heading.status)
+
+    @property
     def ref_heading_rad(self) -> float:
         """Heading of the body's forward direction in the world (rad), from the calibration."""
         return self.calibration.heading_ref_rad
