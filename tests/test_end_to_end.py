@@ -13,6 +13,7 @@ from armtrack.cli.main import main
 from armtrack.core.frame import RESULT_COLUMNS
 from armtrack.core.quat import inclination_heading_error
 from armtrack.core.recording_csv import read_recording, read_table_csv, write_recording
+from armtrack.estimation.vqf_estimator import VqfEstimator
 from armtrack.pipeline.process import process_recording
 from armtrack.sources.simulator import SimConfig, simulate
 
@@ -178,3 +179,28 @@ def test_progress_is_quiet_when_piped(tmp_path: Path) -> None:
     )
     assert run.returncode == 0
     assert "%" not in run.stderr and "\r" not in run.stderr
+
+
+@pytest.mark.parametrize("joint", ["elbow", "hinge"])
+def test_online_says_when_its_heading_correction_started(joint: str) -> None:
+    from armtrack.kinematics.elbow2dof import OnlineElbowHeadingCorrector
+    from armtrack.kinematics.heading import OnlineHeadingCorrector
+
+    rec, _ = simulate("random", 20.0, seed=1)
+    notes = process_recording(rec, "default", online=True, joint=joint).notes
+    started = [n for n in notes if n.startswith("online heading correction: started")]
+    assert len(started) == 1, notes
+    # the figure in the note is the corrector's own start time
+    su, sf = rec.sensors["upper"], rec.sensors["forearm"]
+    corr = (
+        OnlineElbowHeadingCorrector(rec.dt_s) if joint == "elbow" else OnlineHeadingCorrector(rec.dt_s, dof=1)
+    )
+    assert corr.started_at_s is None
+    q_u = VqfEstimator(rec.dt_s).process(su.acc_m_s2, su.gyr_rad_s)
+    q_f = VqfEstimator(rec.dt_s).process(sf.acc_m_s2, sf.gyr_rad_s)
+    corr.process(q_u, q_f, su.gyr_rad_s, sf.gyr_rad_s, su.acc_m_s2, sf.acc_m_s2, t=rec.t)
+    assert corr.initialized and corr.started_at_s is not None and 0 < corr.started_at_s < 20.0
+    assert f"started {corr.started_at_s:.1f} s after" in started[0]
+    still, _ = simulate("rest", 20.0, seed=1)
+    notes = process_recording(still, "default", online=True, joint=joint).notes
+    assert any(n.startswith("online heading correction: never started in 20.0 s") for n in notes), notes

@@ -470,6 +470,8 @@ class OnlineElbowHeadingCorrector:
         """Forget all state (axes given to the constructor are kept)."""
         self.axes: Elbow2DofAxes | None = self._given_axes
         self.initialized = False
+        #: time (s since the first sample) at which the correction started; None while it has not
+        self.started_at_s: float | None = None
         self.delta_rad = 0.0
         self._rate = 0.0
         self._P = (0.0, 0.0, 0.0)  # covariance of [delta, rate]: (var, cov, var)
@@ -542,6 +544,8 @@ class OnlineElbowHeadingCorrector:
         if was:
             self._step(q_u, q_f, g_u, g_f, dt)
         self._collect(q_u, q_f, g_u, g_f, dt)
+        if self.initialized and not was and self.started_at_s is None:
+            self.started_at_s = self._t
         h = 0.5 * self.delta_rad
         c, s = math.cos(h), math.sin(h)
         w, x, y, z = q_f.tolist()

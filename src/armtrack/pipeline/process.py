@@ -197,19 +197,37 @@ def _correct_heading(
     (``joint``, or ``"hinge"`` where the elbow correction fell back to it)."""
     su, sf = rec.sensors["upper"], rec.sensors["forearm"]
     args = (q_u, q_f, su.gyr_rad_s, sf.gyr_rad_s, su.acc_m_s2, sf.acc_m_s2)
+    if online:
+        corr: OnlineElbowHeadingCorrector | OnlineHeadingCorrector
+        if joint == "elbow":
+            corr = OnlineElbowHeadingCorrector(rec.dt_s)
+        else:
+            corr = OnlineHeadingCorrector(rec.dt_s, dof=1)
+        q_corr = corr.process(*args, t=rec.t)
+        notes.append(_online_start_note(corr.started_at_s, float(rec.t[-1] - rec.t[0])))
+        return q_corr, None, joint
     if joint == "elbow":
-        if online:
-            return OnlineElbowHeadingCorrector(rec.dt_s).process(*args, t=rec.t), None, joint
         result = correct_heading_elbow_or_hinge(rec.t, *args)
         if result.note:
             notes.append(result.note)
         return result.q_world_from_forearm, result.elbow_axes, result.model
-    if online:
-        return OnlineHeadingCorrector(rec.dt_s, dof=1).process(*args, t=rec.t), None, joint
     hinge = correct_heading_offline(rec.t, *args, dof=1)
     if not hinge.axes.excited:
         notes.append(f"hinge axis: {hinge.axes.message}")
     return hinge.q_world_from_forearm, None, joint
+
+
+def _online_start_note(started_at_s: float | None, span_s: float) -> str:
+    """What the user should know about the causal heading correction's start."""
+    if started_at_s is None:
+        return (
+            f"online heading correction: never started in {span_s:.1f} s (the motion did not determine"
+            " the joint's axes): the forearm keeps its own 6D heading throughout"
+        )
+    return (
+        f"online heading correction: started {started_at_s:.1f} s after the first sample, once the"
+        " motion had determined the joint's axes; the rows before are uncorrected"
+    )
 
 
 def _default_calibration(
