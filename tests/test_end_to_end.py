@@ -198,9 +198,14 @@ def test_online_says_when_its_heading_correction_started(joint: str) -> None:
     assert corr.started_at_s is None
     q_u = VqfEstimator(rec.dt_s).process(su.acc_m_s2, su.gyr_rad_s)
     q_f = VqfEstimator(rec.dt_s).process(sf.acc_m_s2, sf.gyr_rad_s)
-    corr.process(q_u, q_f, su.gyr_rad_s, sf.gyr_rad_s, su.acc_m_s2, sf.acc_m_s2, t=rec.t)
+    out = corr.process(q_u, q_f, su.gyr_rad_s, sf.gyr_rad_s, su.acc_m_s2, sf.acc_m_s2, t=rec.t)
     assert corr.initialized and corr.started_at_s is not None and 0 < corr.started_at_s < 20.0
     assert f"started {corr.started_at_s:.1f} s after" in started[0]
+    # the start is the first corrected row: the output is the raw forearm before it, not at it
+    k0 = int(np.argmin(np.abs(rec.t - rec.t[0] - corr.started_at_s)))
+    assert rec.t[k0] - rec.t[0] == pytest.approx(corr.started_at_s, abs=1e-9)
+    np.testing.assert_allclose(out[:k0], q_f[:k0], atol=1e-12)
+    assert not np.allclose(out[k0], q_f[k0], atol=1e-9)
     still, _ = simulate("rest", 20.0, seed=1)
     notes = process_recording(still, "default", online=True, joint=joint).notes
     assert any(n.startswith("online heading correction: never started in 20.0 s") for n in notes), notes

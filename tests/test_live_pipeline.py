@@ -385,13 +385,45 @@ def test_heading_status_says_learning_until_the_motion_gives_the_axes_then_corre
     solver = VqfArmSolver(rec.dt_s)
     assert solver.heading_status.startswith("elbow heading: learning")
     su, sf = rec.sensors["upper"], rec.sensors["forearm"]
+    seen = set()
     for k, t in enumerate(rec.t):
         for name, s in (("upper", su), ("forearm", sf)):
-            solver.update_sensor(
-                SimpleNamespace(sensor=name, t_s=t, acc_m_s2=s.acc_m_s2[k], gyr_rad_s=s.gyr_rad_s[k])
-            )
-    solver.heading.flush()
+            item = SimpleNamespace(sensor=name, t_s=t, acc_m_s2=s.acc_m_s2[k], gyr_rad_s=s.gyr_rad_s[k])
+            solver.update_sensor(item)
+        if k % 25 == 24:  # let the worker keep up (no dropped samples), then read what the user reads
+            solver.heading.flush()
+            status = solver.heading_status
+            assert status.startswith("elbow heading: corrected") == solver.heading.corrector.initialized
+            seen.add(status.split(":")[1].split()[0])
+            if k == 49:  # 1 s in: too early for the axes
+                assert status.startswith("elbow heading: learning"), status
+    assert solver.heading.dropped == 0
+    assert seen == {"learning", "corrected"}
     assert solver.heading_status == "elbow heading: corrected from the elbow's constraint"
-    assert VqfArmSolver(rec.dt_s, heading_correction=False).heading_status.startswith(
-        "elbow heading: correction off"
-    )
+    off = VqfArmSolver(rec.dt_s, heading_correction=False)
+    assert off.heading_status.startswith("elbow heading: correction off")
+
+
+def test_heading_status_reports_a_failing_update_only_while_it_fails() -> None:
+    from armtrack.pipeline.live_heading import BackgroundHeadingCorrector
+
+    class Flaky:
+        initialized, delta_rad, calls = False, 0.0, 0
+
+        def update(self, *args):
+            self.calls += 1
+            if self.calls == 2:
+                raise RuntimeError("boom")
+            self.initialized, self.delta_rad = self.calls > 3, 0.1 * self.calls
+
+    bg = BackgroundHeadingCorrector(DT)
+    bg.corrector = Flaky()
+    z = np.zeros(3)
+    for k in range(5):
+        bg.submit(None, None, z, z, z, z, DT)
+        bg.flush()
+        if k == 1:
+            assert bg.status == "elbow heading: the latest update failed (boom); angles uncorrected"
+    assert bg.failures == 1 and bg.error == "" and bg.status.startswith("elbow heading: corrected")
+    assert bg.delta_rad == pytest.approx(0.5)
+    bg.close()

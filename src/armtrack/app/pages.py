@@ -72,7 +72,7 @@ def _band_text(ctrl: LiveController, sensor: str) -> str:
 
 def _heading_text(ctrl: LiveController) -> str:
     pipe = ctrl.pipeline
-    if pipe is None:
+    if pipe is None or not ctrl.connected:
         return "elbow heading: not connected"
     return str(getattr(pipe.solver, "heading_status", ""))
 

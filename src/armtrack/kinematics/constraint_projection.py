@@ -150,16 +150,20 @@ def shortest_rotation(a: ArrayLike, b: ArrayLike) -> FloatArray:
     a = _unit(a, "a")
     b = _unit(b, "b")
     a, b = np.broadcast_arrays(a, b)
-    w = 1.0 + np.sum(a * b, axis=-1, keepdims=True)
     v = np.cross(a, b)
-    anti = w[..., 0] < 1e-12
+    sin_t = np.linalg.norm(v, axis=-1, keepdims=True)
+    # the angle from atan2(|a x b|, a . b): exact near pi too, where 1 + a . b (the textbook
+    # normalize([1 + a.b, a x b])) rounds to 0 and the rotation overshoots by the gap to -a
+    theta = np.arctan2(sin_t, np.sum(a * b, axis=-1, keepdims=True))
+    axis = np.divide(v, sin_t, out=np.zeros_like(v), where=sin_t > 1e-300)
+    anti = sin_t[..., 0] < 1e-12  # parallel or antiparallel to rounding: any axis perpendicular to a
     if np.any(anti):
         perp = np.cross(a, np.array([1.0, 0.0, 0.0]))
         perp2 = np.cross(a, np.array([0.0, 1.0, 0.0]))
         perp = np.where(np.linalg.norm(perp, axis=-1, keepdims=True) > 1e-6, perp, perp2)
-        v = np.where(anti[..., None], perp, v)
-        w = np.where(anti[..., None], 0.0, w)
-    q = np.concatenate([w, v], axis=-1)
+        perp = perp / np.linalg.norm(perp, axis=-1, keepdims=True)
+        axis = np.where(anti[..., None], perp, axis)
+    q = np.concatenate([np.cos(theta / 2), np.sin(theta / 2) * axis], axis=-1)
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
 

@@ -472,6 +472,8 @@ class OnlineElbowHeadingCorrector:
         self.initialized = False
         #: time (s since the first sample) at which the correction started; None while it has not
         self.started_at_s: float | None = None
+        self._elapsed_s = 0.0
+        self._started = False
         self.delta_rad = 0.0
         self._rate = 0.0
         self._P = (0.0, 0.0, 0.0)  # covariance of [delta, rate]: (var, cov, var)
@@ -538,6 +540,8 @@ class OnlineElbowHeadingCorrector:
         g_u = np.asarray(gyr_upper, dtype=float)
         g_f = np.asarray(gyr_forearm, dtype=float)
         was = self.initialized
+        self._elapsed_s = self._elapsed_s + dt if self._started else 0.0  # time since the first sample
+        self._started = True
         event = self._rest.update(g_u, g_f, dt)
         if event and was:
             self._P, self._rate = hm.rest_transition(self._P, self._rate, event)
@@ -545,7 +549,7 @@ class OnlineElbowHeadingCorrector:
             self._step(q_u, q_f, g_u, g_f, dt)
         self._collect(q_u, q_f, g_u, g_f, dt)
         if self.initialized and not was and self.started_at_s is None:
-            self.started_at_s = self._t
+            self.started_at_s = self._elapsed_s
         h = 0.5 * self.delta_rad
         c, s = math.cos(h), math.sin(h)
         w, x, y, z = q_f.tolist()

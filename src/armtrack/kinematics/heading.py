@@ -367,6 +367,7 @@ class OnlineHeadingCorrector:
         #: time (s since the first sample) at which the correction started; None while it has not
         self.started_at_s: float | None = None
         self._elapsed_s = 0.0
+        self._started = False
         self.delta_rad = 0.0
         self._rate = 0.0
         self._P = (0.0, 0.0, 0.0)  # covariance of [delta, rate]: (var, cov, var)
@@ -449,7 +450,8 @@ class OnlineHeadingCorrector:
         dt = self.dt_s if dt_s is None else float(dt_s)
         q_u = np.asarray(q_world_from_upper, dtype=float)
         q_f = np.asarray(q_world_from_forearm, dtype=float)
-        self._elapsed_s += dt
+        self._elapsed_s = self._elapsed_s + dt if self._started else 0.0  # time since the first sample
+        self._started = True
         was = self.initialized
         self._collect(q_u, q_f, gyr_upper, gyr_forearm, acc_upper, acc_forearm, dt)
         event = self._rest.update(gyr_upper, gyr_forearm, dt)

@@ -45,6 +45,8 @@ class BackgroundHeadingCorrector:
         self.initialized = False
         self.dropped = 0
         self.updates = 0
+        #: failed updates so far, and the latest update's error ("" when it worked)
+        self.failures = 0
         self.error: str = ""
         self._queue: queue.Queue[tuple[Any, ...] | None] = queue.Queue(maxsize=queue_size)
         self._thread = threading.Thread(target=self._run, name="heading-corrector", daemon=True)
@@ -77,9 +79,11 @@ class BackgroundHeadingCorrector:
                 self.delta_rad = float(self.corrector.delta_rad)
                 self.initialized = bool(self.corrector.initialized)
                 self.updates += 1
-            except Exception as exc:  # keep the last good offset; say so once
-                if not self.error:
+                self.error = ""  # the latest update worked
+            except Exception as exc:  # keep the last good offset; log the first failure
+                if not self.failures:
                     log.warning("heading correction failed (%s); keeping the last offset", exc)
+                self.failures += 1
                 self.error = str(exc)
             finally:
                 self._queue.task_done()
@@ -88,7 +92,8 @@ class BackgroundHeadingCorrector:
     def status(self) -> str:
         """One line for the user: is the forearm's heading corrected yet, or why not."""
         if self.error:
-            return f"elbow heading: correction failed ({self.error}); keeping the last offset"
+            kept = "keeping the last offset" if self.initialized else "angles uncorrected"
+            return f"elbow heading: the latest update failed ({self.error}); {kept}"
         if not self.initialized:
             return (
                 "elbow heading: learning the elbow's axes from the motion (move the upper arm in several"
