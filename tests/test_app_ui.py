@@ -157,3 +157,21 @@ async def test_token_middleware_rejects_requests_without_the_token() -> None:
     assert r.status_code == 200 and "armtrack_token=s3cret-token" in r.headers["set-cookie"]
     assert (await get("/other", "armtrack_token=s3cret-token")).status_code == 200
     assert (await get("/other", "armtrack_token=nope")).status_code == 403
+
+
+@pytest.mark.asyncio
+async def test_reconnecting_leaves_no_heading_worker_threads_behind(tmp_path: Path) -> None:
+    import threading
+
+    def workers() -> int:
+        return sum(t.name == "heading-corrector" and t.is_alive() for t in threading.enumerate())
+
+    before = workers()
+    ctrl = LiveController(lambda: SimLiveSource(seed=3), recordings_dir=tmp_path, source_name="sim")
+    for _ in range(3):
+        await ctrl.connect()
+        await wait_for(lambda: ctrl.pipeline is not None and ctrl.pipeline.frames > 5)
+    assert workers() == before + 1  # the running session's only
+    await ctrl.disconnect()
+    assert workers() == before
+    assert ctrl.pipeline is not None and ctrl.pipeline.latest is not None  # the last frame stays on show

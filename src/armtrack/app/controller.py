@@ -106,6 +106,8 @@ class LiveController:
             with contextlib.suppress(asyncio.CancelledError):
                 await self.task
         self.task = None
+        if self.pipeline is not None:
+            self.pipeline.close()  # its worker thread; the last frame stays on show
 
     # -- buttons -----------------------------------------------------------------------------------
     def calibrate(self) -> None:

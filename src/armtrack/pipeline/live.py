@@ -121,6 +121,7 @@ class LivePipeline:
         self.rate_hz = float(getattr(source, "rate_hz", 50.0))
         self.dt_s = 1.0 / self.rate_hz
         self.solver: Any = solver if solver is not None else VqfArmSolver(self.dt_s)
+        self._owns_solver = solver is None
         self.sinks: list[Sink] = list(sinks)
         self.raw_sinks: list[Sink] = []
         self.on_frame = on_frame
@@ -237,6 +238,12 @@ class LivePipeline:
                 log.warning("sink %r failed (%s); counting further failures", sink, exc)
 
     # -- the task ----------------------------------------------------------------------------------
+    def close(self) -> None:
+        """Release what the pipeline started (the solver's worker thread, if it made the solver)."""
+        close = getattr(self.solver, "close", None)
+        if self._owns_solver and close is not None:
+            close()
+
     def stop(self) -> None:
         """Ask :meth:`run` to return after the current item."""
         if self._stop is not None:
@@ -295,7 +302,10 @@ async def run_live(
     frame (in the pipeline task: keep it quick).
     """
     pipe = LivePipeline(source, sinks, on_frame=on_frame)
-    return await pipe.run(seconds)
+    try:
+        return await pipe.run(seconds)
+    finally:
+        pipe.close()
 
 
 def run_live_blocking(

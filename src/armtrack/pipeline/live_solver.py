@@ -162,6 +162,11 @@ class VqfArmSolver:
 
             self.heading = BackgroundHeadingCorrector(self.dt_s)
 
+    def close(self) -> None:
+        """Stop the heading corrector's worker thread (the solver keeps its last state)."""
+        if self.heading is not None:
+            self.heading.close()
+
     def update_sensor(self, sample: Any, dt_s: float | None = None) -> None:
         """One sample of one sensor: acc (m/s^2), gyr (rad/s), optional onboard quat (wxyz)."""
         st = self._s.get(sample.sensor)
