@@ -1,4 +1,5 @@
-"""Validation of the sample arrays every stage takes: one clear error naming the array and sample."""
+"""Validation of the sample arrays every stage takes (one clear error naming the array and sample), and
+the runs of a boolean mask."""
 
 from __future__ import annotations
 
@@ -22,3 +23,10 @@ def check_series(name: str, a: ArrayLike, n: int | None = None, width: int = 3) 
     if bad.any():
         raise ValueError(f"{name} has non-finite values at sample {int(np.argmax(bad))}")
     return arr
+
+
+def true_runs(mask: ArrayLike) -> list[tuple[int, int]]:
+    """The runs ``[a, b)`` of consecutive ``True`` in a 1-D boolean ``mask``, in order."""
+    m = np.asarray(mask, dtype=bool)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], m.astype(np.int8), [0]])))
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))

@@ -21,12 +21,12 @@ message. It only reports: the data are used as recorded.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from armtrack.core.arrays import check_series
+from armtrack.core.arrays import check_series, true_runs
 from armtrack.core.recording import GRAVITY_M_S2
 
 REST_RATE_RAD_S = math.radians(2.0)
@@ -56,9 +56,8 @@ def still_mask(acc: NDArray[np.float64], gyr: NDArray[np.float64], dt_s: float) 
     """Samples inside still runs (see module docstring)."""
     slow = np.linalg.norm(gyr, axis=1) < REST_RATE_RAD_S
     out = np.zeros(len(acc), dtype=bool)
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], slow.astype(np.int8), [0]])))
     min_len = max(2, math.ceil(MIN_RUN_S / dt_s))
-    for a, b in zip(edges[::2], edges[1::2], strict=True):  # runs [a, b) of slow samples
+    for a, b in true_runs(slow):
         if b - a < min_len:
             continue
         run = acc[a:b]
@@ -91,4 +90,4 @@ def rest_norm_check(
         f" size tilts the inclination, and the arm angles, by up to {check.tilt_deg:.1f} deg in poses"
         " where it lies across gravity; calibrate the accelerometer (static poses)"
     )
-    return AccelerometerCheck(norm, dev, rest_s, message)
+    return replace(check, message=message)

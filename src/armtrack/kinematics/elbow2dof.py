@@ -466,14 +466,16 @@ class OnlineElbowHeadingCorrector:
         self._given_axes = axes
         self.reset()
 
+    @property
+    def started_at_s(self) -> float | None:
+        """Time (s since the first sample) at which the correction started; None while it has not."""
+        return self._clock.started_at_s
+
     def reset(self) -> None:
         """Forget all state (axes given to the constructor are kept)."""
         self.axes: Elbow2DofAxes | None = self._given_axes
         self.initialized = False
-        #: time (s since the first sample) at which the correction started; None while it has not
-        self.started_at_s: float | None = None
-        self._elapsed_s = 0.0
-        self._started = False
+        self._clock = hm.StartClock()
         self.delta_rad = 0.0
         self._rate = 0.0
         self._P = (0.0, 0.0, 0.0)  # covariance of [delta, rate]: (var, cov, var)
@@ -540,16 +542,14 @@ class OnlineElbowHeadingCorrector:
         g_u = np.asarray(gyr_upper, dtype=float)
         g_f = np.asarray(gyr_forearm, dtype=float)
         was = self.initialized
-        self._elapsed_s = self._elapsed_s + dt if self._started else 0.0  # time since the first sample
-        self._started = True
+        self._clock.tick(dt)
         event = self._rest.update(g_u, g_f, dt)
         if event and was:
             self._P, self._rate = hm.rest_transition(self._P, self._rate, event)
         if was:
             self._step(q_u, q_f, g_u, g_f, dt)
         self._collect(q_u, q_f, g_u, g_f, dt)
-        if self.initialized and not was and self.started_at_s is None:
-            self.started_at_s = self._elapsed_s
+        self._clock.mark(self.initialized)
         h = 0.5 * self.delta_rad
         c, s = math.cos(h), math.sin(h)
         w, x, y, z = q_f.tolist()

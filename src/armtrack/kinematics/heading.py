@@ -359,15 +359,17 @@ class OnlineHeadingCorrector:
         self._far = np.abs(hm.wrap(self._grid[:, None] - self._grid[None, :])) > np.deg2rad(30.0)
         self.reset()
 
+    @property
+    def started_at_s(self) -> float | None:
+        """Time (s since the first sample) at which the correction started; None while it has not."""
+        return self._clock.started_at_s
+
     def reset(self) -> None:
         """Forget all state (axes given to the constructor are kept)."""
         self.axes: Axes | None = self._given_axes
         self.carrying_cos = float(getattr(self.axes, "carrying_cos", 0.0)) if self.axes is not None else 0.0
         self.initialized = False
-        #: time (s since the first sample) at which the correction started; None while it has not
-        self.started_at_s: float | None = None
-        self._elapsed_s = 0.0
-        self._started = False
+        self._clock = hm.StartClock()
         self.delta_rad = 0.0
         self._rate = 0.0
         self._P = (0.0, 0.0, 0.0)  # covariance of [delta, rate]: (var, cov, var)
@@ -450,9 +452,7 @@ class OnlineHeadingCorrector:
         dt = self.dt_s if dt_s is None else float(dt_s)
         q_u = np.asarray(q_world_from_upper, dtype=float)
         q_f = np.asarray(q_world_from_forearm, dtype=float)
-        self._elapsed_s = self._elapsed_s + dt if self._started else 0.0  # time since the first sample
-        self._started = True
-        was = self.initialized
+        self._clock.tick(dt)
         self._collect(q_u, q_f, gyr_upper, gyr_forearm, acc_upper, acc_forearm, dt)
         event = self._rest.update(gyr_upper, gyr_forearm, dt)
         if event and self.initialized:
@@ -460,8 +460,7 @@ class OnlineHeadingCorrector:
         if self.axes is not None:
             j_u, j_f = _axes_vectors(self.axes)
             self._step(qrotate(q_u, j_u), qrotate(q_f, j_f), dt)
-        if self.initialized and not was and self.started_at_s is None:
-            self.started_at_s = self._elapsed_s
+        self._clock.mark(self.initialized)
         h = 0.5 * self.delta_rad
         return qmult(np.array([math.cos(h), 0.0, 0.0, math.sin(h)]), q_f)
 

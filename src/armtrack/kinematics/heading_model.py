@@ -40,6 +40,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from armtrack.core.arrays import true_runs
+
 FloatArray = NDArray[np.float64]
 
 AXIS_NOISE_RAD = np.deg2rad(3.0)
@@ -73,11 +75,29 @@ def rest_mask(t: FloatArray, gyr_u: FloatArray, gyr_f: FloatArray) -> NDArray[np
     out = np.zeros(len(t), dtype=bool)
     if not still.any():
         return out
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], still.astype(np.int8), [0]])))
-    for a, b in zip(edges[::2], edges[1::2], strict=True):  # runs [a, b)
+    for a, b in true_runs(still):
         if t[b - 1] - t[a] >= REST_MIN_S:
             out[a:b] = True
     return out
+
+
+class StartClock:
+    """When an online filter started correcting, in seconds since its first sample (both filters).
+
+    :meth:`tick` at the top of each update (with that sample's ``dt``), :meth:`mark` at its end with
+    the filter's ``initialized``; :attr:`started_at_s` stays None until the first marked start.
+    """
+
+    def __init__(self) -> None:
+        self.elapsed_s: float | None = None  # None before the first sample
+        self.started_at_s: float | None = None
+
+    def tick(self, dt: float) -> None:
+        self.elapsed_s = 0.0 if self.elapsed_s is None else self.elapsed_s + dt
+
+    def mark(self, initialized: bool) -> None:
+        if initialized and self.started_at_s is None:
+            self.started_at_s = self.elapsed_s
 
 
 class RestTracker:
@@ -159,8 +179,7 @@ def smoothness_prior(
         n_in = np.bincount(k, minlength=K - 1)
         n_rest = np.bincount(k, weights=rest.astype(float), minlength=K - 1)
         at_rest = (n_in > 0) & (n_rest == n_in)
-        edges = np.flatnonzero(np.diff(np.concatenate([[0], at_rest.astype(np.int8), [0]])))
-        runs = list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
+        runs = true_runs(at_rest)
         for a, b in runs:  # rest intervals [a, b); rate changes freely at knots a and b
             for centre in (a, b):
                 if 1 <= centre <= K - 2:
