@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 from pathlib import Path
 
 from armtrack.cli.errors import UserError
@@ -36,6 +37,19 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="drift rate of the onboard quaternion's yaw, deg/min (default: the simulator's)",
     )
     p.add_argument("--drop", type=float, default=None, help="probability of a dropped packet (default: none)")
+    for band in ("upper", "forearm"):
+        p.add_argument(
+            f"--slip-{band}-deg",
+            type=float,
+            default=0.0,
+            help=f"the {band} band slides round its segment by this angle, deg (default: 0, it stays put)",
+        )
+    p.add_argument(
+        "--slip-at-s",
+        type=float,
+        default=None,
+        help="when the slide starts, s (it lasts 2 s; default: half way through the session)",
+    )
     p.set_defaults(func=run)
 
 
@@ -54,6 +68,14 @@ def run(args: argparse.Namespace) -> int:
         if not 0 <= args.drop < 1:
             raise UserError(f"--drop must be a probability in [0, 1), got {args.drop}")
         config = config.with_sensors(drop_prob=args.drop)
+    slip_at_s = args.seconds / 2 if args.slip_at_s is None else args.slip_at_s
+    if not 0 <= slip_at_s < args.seconds:
+        raise UserError(f"--slip-at-s must lie in [0, --seconds), got {slip_at_s}")
+    config = replace(
+        config,
+        upper_sensor=config.upper_sensor.with_(slip_deg=args.slip_upper_deg, slip_at_s=slip_at_s),
+        forearm_sensor=config.forearm_sensor.with_(slip_deg=args.slip_forearm_deg, slip_at_s=slip_at_s),
+    )
     rec, truth = simulate(args.motion, args.seconds, seed=args.seed, config=config)
     check_output_file(args.out)
     if args.truth:

@@ -32,15 +32,19 @@ hold the estimate), evaluated at every sample by interpolation.
 
 **Online** (:class:`OnlineElbowHeadingCorrector`): an extended Kalman filter on ``[delta, rate]`` with
 the same residuals (Huber-gated, plain floats per sample). Axes (and a fresh heading) come from the
-batch estimator (same prior) run on a decimated buffer of the samples so far, after 1.5, 3, 6, 12,
-24, 48, 96 s of motion and then every 120 s; the buffer is capped (3000 samples, one re-estimate
-blocks ~0.1 s), so the cost per sample is O(1) amortised. Until the first estimate the output is
-uncorrected.
+batch estimator (same prior) run on a buffer of the samples decimated to 25 Hz, after 1.5, 3, 6, 12,
+24, 48, 96 s of motion and then every :data:`ONLINE_REPEAT_S` (15 s) of motion. The buffer holds the
+last :data:`ONLINE_WINDOW_S` (60 s, 1500 samples; one re-estimate takes ~20 ms), so the cost per
+sample is O(1) amortised, and so the axes follow a band that slides round the arm during a long
+session (within about half a window of motion: the robust fit sides with the majority of the
+window). A re-fit whose window did not identify the axes (a long rest, motion that never turns the
+forearm) keeps the axes it has. Until the first estimate the output is uncorrected.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -94,8 +98,12 @@ MIN_QUALITY = 0.6
 DELTA_PRIOR_STD_RAD = np.pi / math.sqrt(3.0)
 
 ONLINE_SCHEDULE_S = (1.5, 3.0, 6.0, 12.0, 24.0, 48.0, 96.0)
-ONLINE_REPEAT_S = 120.0
-ONLINE_BUFFER = 3000
+#: After the schedule, seconds of motion between re-fits (one costs ~20 ms on the window).
+ONLINE_REPEAT_S = 15.0
+#: Seconds of the most recent samples (at :data:`FIT_RATE_HZ`) a re-fit sees: a minute of natural
+#: motion identifies both axes (the schedule's first fits use less), and a band that slid is
+#: followed within about half of it.
+ONLINE_WINDOW_S = 60.0
 
 
 @dataclass
@@ -482,7 +490,9 @@ class OnlineElbowHeadingCorrector:
         self._t = 0.0
         self._stride = max(1, round(1.0 / (FIT_RATE_HZ * self.dt_s)))
         self._count = 0
-        self._buf: list[tuple[float, FloatArray, FloatArray, FloatArray, FloatArray]] = []
+        self._buf: deque[tuple[float, FloatArray, FloatArray, FloatArray, FloatArray]] = deque(
+            maxlen=max(10, round(ONLINE_WINDOW_S * FIT_RATE_HZ))
+        )
         self._moving_s = 0.0
         self._next = 0
         self._rest = hm.RestTracker()
@@ -490,6 +500,12 @@ class OnlineElbowHeadingCorrector:
         self._axes_id: Elbow2DofAxes | None = None
         self._j1: list[float] = []
         self._j2: list[float] = []
+        self._axes_watch = hm.AxesMoveWatch()
+
+    @property
+    def axes_moves(self) -> list[tuple[float, float]]:
+        """Re-fits that moved the axes (a band moved on the limb): ``(s since the first sample, deg)``."""
+        return self._axes_watch.moves
 
     # -- axes and a fresh heading from the (decimated, capped) history
     def _collect(self, q_u, q_f, gyr_u, gyr_f, dt) -> None:
@@ -498,9 +514,6 @@ class OnlineElbowHeadingCorrector:
             self._moving_s += dt
         if self._count % self._stride == 0:
             self._buf.append((self._t, q_u.copy(), q_f.copy(), gyr_u.copy(), gyr_f.copy()))
-            if len(self._buf) > ONLINE_BUFFER:
-                self._buf = self._buf[1::2]
-                self._stride *= 2
         self._count += 1
         if self._moving_s < self._next_s or len(self._buf) < 10:
             return
@@ -514,8 +527,15 @@ class OnlineElbowHeadingCorrector:
         cols = [np.array([b[k] for b in self._buf]) for k in range(1, 5)]
         dt_fit = float(np.median(np.diff(t)))
         axes, delta, _, _ = _fit(t, *cols, dt_fit, self._given_axes)
+        if self._given_axes is None and self.axes is not None and self.axes.excited and not axes.excited:
+            # this window did not identify the axes (a long rest, no forearm rotation): keep ours
+            axes, delta, _, _ = _fit(t, *cols, dt_fit, self.axes)
         if self._given_axes is None:
             self.axes = axes
+            if axes.excited and self._next >= len(ONLINE_SCHEDULE_S):  # settled: watch for a band move
+                self._axes_watch.observe(
+                    self._clock.elapsed_s or 0.0, axes.flexion_upper, axes.pronation_forearm
+                )
         tail = t >= t[-1] - WINDOW_S
         rate = float(np.polyfit(t[tail] - t[-1], delta[tail], 1)[0]) if tail.sum() > 2 else 0.0
         # the buffer ends at this sample: continue from the smoothed heading and its slope

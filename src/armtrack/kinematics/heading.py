@@ -32,19 +32,22 @@ At the motion times of :data:`ONLINE_AXIS_SCHEDULE_S` (every 0.5-1 s from 5 to 1
 12.5, 15, 20, 30, 40, 60 and 80 s) it *re-solves*: the offline correction above is run on everything
 seen so far (past samples only, so still causal), giving axes estimated from all motion so far and
 refined on the corrected relative orientation (unless axes were given), and a globally searched
-heading; the filter restarts at the smoother's last value and recent drift rate. Estimated axes are
+heading; the filter restarts at the smoother's last value and recent drift rate. After the schedule
+it re-solves every :data:`ONLINE_REPEAT_S` of motion on the last :data:`ONLINE_WINDOW_S` only, so the
+axes follow a band that slid (a window that does not excite the axes changes nothing). Estimated axes are
 first used only once two successive fits agree within :data:`ONLINE_AXIS_CONSISTENCY_RAD` (an axis
 that still moves when more motion is added is not determined by the data yet).
 A wrong early lock (poor first axes, an axis near vertical where the heading is unobservable) is so
-replaced within one schedule step. The re-solves cost O(history) at those sixteen instants only; every
-other sample is O(1), and the history is dropped after the last one. Before the first start the
-output is uncorrected. During rests the constraint brings nothing new, so ``delta`` follows the drift
-model (its rate is held).
+replaced within one schedule step. The re-solves cost O(history) at those instants only (the
+history is capped at the window once the schedule is done); every other sample is O(1). Before the
+first start the output is uncorrected. During rests the constraint brings nothing new, so ``delta``
+follows the drift model (its rate is held).
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -93,6 +96,12 @@ ONLINE_AXIS_SCHEDULE_S = (
     60.0,
     80.0,
 )
+#: After the schedule, seconds of motion between re-solves on the last :data:`ONLINE_WINDOW_S`, so the
+#: axes follow a band that slides round the arm in a long session (one re-solve costs ~0.4 s on a
+#: 60 s window at 50 Hz, in the live worker thread: about 1 % of the time, hence 30 s and not less).
+ONLINE_REPEAT_S = 30.0
+#: Seconds of the most recent samples a re-solve after the schedule sees (as the 2-DoF filter's window).
+ONLINE_WINDOW_S = 60.0
 #: Span (s) over which the re-solve's drift rate is measured (a few movements).
 ONLINE_RATE_WINDOW_S = 5.0
 #: Heading standard deviation (rad) given to the filter after a re-solve.
@@ -144,7 +153,7 @@ def _estimate_axes(dof, gyr_u, gyr_f, q_u, q_f, acc_u, acc_f, dt):
 def _axes_angle(a: Axes, b: Axes) -> float:
     """Largest angle (rad) between corresponding axes of two fits, sign-blind (a hinge axis has no sign)."""
     (au, af), (bu, bf) = _axes_vectors(a), _axes_vectors(b)
-    return float(max(np.arccos(np.clip(abs(au @ bu), 0.0, 1.0)), np.arccos(np.clip(abs(af @ bf), 0.0, 1.0))))
+    return max(hm.axis_angle_signless(au, bu), hm.axis_angle_signless(af, bf))
 
 
 # ----------------------------------------------------------------------------------------------- offline
@@ -374,28 +383,41 @@ class OnlineHeadingCorrector:
         self._rate = 0.0
         self._P = (0.0, 0.0, 0.0)  # covariance of [delta, rate]: (var, cov, var)
         self._cost = np.zeros(GRID_BINS)
-        self._hist: list[tuple[float, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]] = []
+        self._hist: (
+            list[tuple[float, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]] | deque
+        ) = []
         self._t = 0.0
         self._moving = 0
         self._next_axis = 0
         self._prev_fit: Axes | None = None
         self._rest = hm.RestTracker()
+        self._axes_watch = hm.AxesMoveWatch()
+
+    @property
+    def axes_moves(self) -> list[tuple[float, float]]:
+        """Re-fits that moved the axes (a band moved on the limb): ``(s since the first sample, deg)``."""
+        return self._axes_watch.moves
 
     # -- causal re-solve over the history: axes (if not given), global heading start, refined axes
     def _collect(self, q_u, q_f, gyr_u, gyr_f, acc_u, acc_f, dt: float) -> None:
-        if self._next_axis >= len(ONLINE_AXIS_SCHEDULE_S):
-            return
         self._t += dt
         gu, gf = np.array(gyr_u, float), np.array(gyr_f, float)
         acc = np.full(6, np.nan) if acc_u is None or acc_f is None else np.concatenate([acc_u, acc_f])
         self._hist.append((self._t, np.array(q_u, float), np.array(q_f, float), gu, gf, acc))
         if max(np.linalg.norm(gu), np.linalg.norm(gf)) > MOVING_RATE_RAD_S:
             self._moving += 1
-        if self._moving * self.dt_s >= ONLINE_AXIS_SCHEDULE_S[self._next_axis]:
+        k = self._next_axis
+        due = (
+            ONLINE_AXIS_SCHEDULE_S[k]
+            if k < len(ONLINE_AXIS_SCHEDULE_S)
+            else ONLINE_AXIS_SCHEDULE_S[-1] + ONLINE_REPEAT_S * (k + 1 - len(ONLINE_AXIS_SCHEDULE_S))
+        )
+        if self._moving * self.dt_s >= due:
             self._next_axis += 1
             self._resolve()
-            if self._next_axis >= len(ONLINE_AXIS_SCHEDULE_S):
-                self._hist = []  # schedule done: the history is no longer needed
+            if self._next_axis == len(ONLINE_AXIS_SCHEDULE_S):
+                # schedule done: from now on the re-solves see the last ONLINE_WINDOW_S only
+                self._hist = deque(self._hist, maxlen=max(10, round(ONLINE_WINDOW_S / self.dt_s)))
 
     def _resolve(self) -> None:
         """Run the offline correction on everything seen so far (causal: past samples only).
@@ -429,6 +451,9 @@ class OnlineHeadingCorrector:
         )
         self.axes = hc.axes
         self.carrying_cos = hc.carrying_cos
+        if self._given_axes is None and self._next_axis >= len(ONLINE_AXIS_SCHEDULE_S):
+            # the schedule is done and the axes have settled: watch for a band move
+            self._axes_watch.observe(self._clock.elapsed_s or 0.0, *_axes_vectors(hc.axes))
         d = hc.delta_rad
         k = int(np.searchsorted(t, t[-1] - ONLINE_RATE_WINDOW_S))
         rate = float((d[-1] - d[k]) / (t[-1] - t[k])) if t[-1] > t[k] else 0.0

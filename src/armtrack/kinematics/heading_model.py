@@ -100,6 +100,47 @@ class StartClock:
             self.started_at_s = self.elapsed_s
 
 
+#: A re-fit that moves an axis (in its band's frame) this far from where it had settled says the band
+#: moved on the limb (slid round it, or was taken off and put back): 10 deg, beyond the re-fits' own
+#: scatter on natural motion (at most 3 deg between successive fits in simulated 400 s sessions) and
+#: the 6 deg the online filters ask of two fits to agree before first use.
+AXES_MOVED_RAD = float(np.deg2rad(10.0))
+
+
+def axis_angle_signless(a: FloatArray, b: FloatArray) -> float:
+    """Angle (rad) between two axis directions, sign-blind (an axis has no sign to the constraint)."""
+    c = abs(float(a @ b)) / (float(np.linalg.norm(a)) * float(np.linalg.norm(b)))
+    return float(np.arccos(min(1.0, c)))
+
+
+class AxesMoveWatch:
+    """Tells when an online filter's re-fitted joint axes moved away from where they had settled.
+
+    :meth:`observe` with each accepted re-fit (time s since the first sample, the axis in the upper
+    band's frame, the axis in the forearm band's frame): the first sets the reference; a later one
+    further than :data:`AXES_MOVED_RAD` from it (either axis) is recorded in :attr:`moves` as
+    ``(time_s, angle_deg)`` and becomes the new reference. The filters follow the move by
+    themselves; a segment calibration made before it no longer holds.
+    """
+
+    def __init__(self) -> None:
+        self._ref: tuple[FloatArray, FloatArray] | None = None
+        self.moves: list[tuple[float, float]] = []
+
+    def observe(self, time_s: float, axis_upper: FloatArray, axis_forearm: FloatArray) -> float | None:
+        """Record a re-fit; returns the move (deg) when it counts as one, else None."""
+        u, f = np.asarray(axis_upper, float), np.asarray(axis_forearm, float)
+        if self._ref is None:
+            self._ref = (u, f)
+            return None
+        ang = max(axis_angle_signless(self._ref[0], u), axis_angle_signless(self._ref[1], f))
+        if ang <= AXES_MOVED_RAD:
+            return None
+        self._ref = (u, f)
+        self.moves.append((float(time_s), float(np.rad2deg(ang))))
+        return self.moves[-1][1]
+
+
 class RestTracker:
     """Causal twin of :func:`rest_mask` for the online filters: :meth:`update` per sample.
 

@@ -99,6 +99,14 @@ class BackgroundHeadingCorrector:
                 "elbow heading: learning the elbow's axes from the motion (move the upper arm in several"
                 " directions while bending the elbow); angles uncorrected until then"
             )
+        moves = list(getattr(self.corrector, "axes_moves", ()))
+        if moves:
+            t_s, deg = moves[-1]
+            return (
+                "elbow heading: corrected from the elbow's constraint; its axes moved by"
+                f" {deg:.0f} deg {t_s:.0f} s into the session: a band slid or was put back"
+                " (followed; recalibrate if you use a calibration)"
+            )
         return "elbow heading: corrected from the elbow's constraint"
 
     def flush(self) -> None:

@@ -205,6 +205,7 @@ def _correct_heading(
             corr = OnlineHeadingCorrector(rec.dt_s, dof=1)
         q_corr = corr.process(*args, t=rec.t)
         notes.append(_online_start_note(corr.started_at_s, float(rec.t[-1] - rec.t[0])))
+        notes.extend(axes_moved_note(t_s, deg) for t_s, deg in corr.axes_moves)
         return q_corr, None, joint
     if joint == "elbow":
         result = correct_heading_elbow_or_hinge(rec.t, *args)
@@ -215,6 +216,15 @@ def _correct_heading(
     if not hinge.axes.excited:
         notes.append(f"hinge axis: {hinge.axes.message}")
     return hinge.q_world_from_forearm, None, joint
+
+
+def axes_moved_note(time_s: float, angle_deg: float) -> str:
+    """What the user should know when the online filter's re-fitted axes jumped (a band moved)."""
+    return (
+        f"online heading correction: the joint's axes moved by {angle_deg:.0f} deg in the bands' frames"
+        f" {time_s:.0f} s after the first sample: a band slid on the limb or was put back (the correction"
+        " follows it; a calibration made before then no longer holds: recalibrate)"
+    )
 
 
 def _online_start_note(started_at_s: float | None, span_s: float) -> str:

@@ -19,6 +19,10 @@ Per sample, in this order (every part switchable through :class:`SensorModel`):
   segment's angular acceleration (:mod:`.soft_tissue`); it changes the band's true orientation, so
   the simulator applies it before this model (the ideal signals handed to :meth:`MyoSensorState.apply`
   already contain it);
+* **band slip** (``slip_deg``, default 0 = none): the band turns about its segment's long axis (the
+  band's x) by ``slip_deg`` between ``slip_at_s`` and ``slip_at_s + slip_s`` (minimum-jerk profile)
+  and stays there, as a Myo slides round the arm during a long session; like the wobble it changes
+  the band's true orientation and is applied by the simulator before this model;
 * **dropped packets**: each packet is lost with probability ``drop_prob``; in addition a burst of
   losses starts with probability ``burst_prob`` per packet and lasts a geometric number of packets
   of mean ``burst_len_mean``. Lost packets simply do not appear.
@@ -76,6 +80,12 @@ class SensorModel:
     soft_tissue_hz: float = 7.0
     #: damping ratio of the band-on-tissue spring
     soft_tissue_damping: float = 0.4
+    #: band slip about its segment's long axis (the band's x), deg (0 = the band stays put)
+    slip_deg: float = 0.0
+    #: time (s) at which the slip starts
+    slip_at_s: float = 0.0
+    #: duration (s) of the slip (minimum-jerk from 0 to ``slip_deg``)
+    slip_s: float = 2.0
 
     def __post_init__(self) -> None:
         for name in (
@@ -86,6 +96,7 @@ class SensorModel:
             "timestamp_jitter_s",
             "latency_s",
             "soft_tissue_deg",
+            "slip_at_s",
         ):
             if getattr(self, name) < 0:
                 raise ValueError(f"SensorModel.{name} must be >= 0, got {getattr(self, name)}")
@@ -101,6 +112,19 @@ class SensorModel:
                 "SensorModel.soft_tissue_hz and soft_tissue_damping must be positive, got "
                 f"{self.soft_tissue_hz} Hz and {self.soft_tissue_damping}"
             )
+
+        if not self.slip_s > 0:
+            raise ValueError(f"SensorModel.slip_s must be positive, got {self.slip_s}")
+
+    @property
+    def slips(self) -> bool:
+        """Whether the band slips on its segment during the session (``slip_deg`` != 0)."""
+        return self.slip_deg != 0.0
+
+    def slip_rad(self, t_s: ArrayLike) -> FloatArray:
+        """The slip angle (rad) about the band's x at instants ``t_s`` (minimum-jerk, then held)."""
+        s = np.clip((np.asarray(t_s, dtype=float) - self.slip_at_s) / self.slip_s, 0.0, 1.0)
+        return np.deg2rad(self.slip_deg) * s**3 * (10.0 - 15.0 * s + 6.0 * s * s)
 
     @classmethod
     def ideal(cls) -> SensorModel:

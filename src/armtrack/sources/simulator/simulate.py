@@ -10,13 +10,14 @@ recording's ``t`` is what a host assembling wide rows would stamp: the later of 
 time base); the count of lost rows is in ``meta['dropped_rows']``. The long, per-sensor stream
 without that restriction is the live twin :class:`.live.SimulatedMyoPair`.
 
-Soft tissue (``SensorModel.soft_tissue_deg > 0``, :mod:`.soft_tissue`): each band's orientation is
-``q_world_from_segment * q_segment_from_mounting * exp(theta(t))``; its ideal gyroscope (mean rate
-over each sample interval) and accelerometer (the rigid mounting's world acceleration, expressed in
-the wobbling frame) follow from that trajectory, and so does its onboard quaternion. Truth: the
-segments (and so the ISB angles) are unchanged; ``q_world_from_*_sensor`` and the ideal signals are
-the wobbling band's; ``elbow_angle_rad`` is the angle between the *mean-mounted* bands' x axes (the
-elbow's angle as the report defines it from the bands' mounting on the limb: the wobble is a
+Soft tissue (``SensorModel.soft_tissue_deg > 0``, :mod:`.soft_tissue`) and slip
+(``SensorModel.slip_deg``, the band sliding round its segment's long axis): each band's orientation is
+``q_world_from_segment * q_segment_from_mounting * Rx(slip(t)) * exp(theta(t))``; its ideal gyroscope
+(mean rate over each sample interval) and accelerometer (the rigid mounting's world acceleration,
+expressed in the moving band's frame) follow from that trajectory, and so does its onboard quaternion.
+Truth: the segments (and so the ISB angles) are unchanged; ``q_world_from_*_sensor`` and the ideal
+signals are the wobbling band's; ``elbow_angle_rad`` is the angle between the *mean-mounted* bands' x
+axes (the elbow's angle as the report defines it from the bands' mounting on the limb: the wobble is a
 measurement error of the band, not a change of the elbow); ``wobble_rad`` the wobble rotation vectors.
 
 Seeding: ``seed`` drives three independent streams (motion, upper band, forearm band), so the same
@@ -32,7 +33,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from armtrack.core.anatomy import X_AXIS
-from armtrack.core.quat import qconj, qmult, qrotate, quat_from_rotvec, roll_pitch_yaw_from_quat
+from armtrack.core.quat import (
+    qconj,
+    qmult,
+    qrotate,
+    quat_from_axis_angle,
+    quat_from_rotvec,
+    roll_pitch_yaw_from_quat,
+    rotation_from_quat,
+)
 from armtrack.core.recording import Recording, SensorData
 from armtrack.sources.simulator.arm import (
     DIFF_STEP_S,
@@ -107,8 +116,9 @@ class Truth:
     report's definition: the angle between the two *mean-mounted* bands' x axes in the world
     (``q_world_from_segment * mounting``; equal to the bands' own when they are rigid). Per-sensor
     dicts are keyed ``"upper"`` / ``"forearm"``: the true gyroscope bias, the ideal (noise-free)
-    gyroscope and accelerometer signals in each sensor frame, and the soft-tissue wobble
-    ``wobble_rad`` (rotation vector of ``q_mounting_from_sensor``, rad; zeros when rigid), so
+    gyroscope and accelerometer signals in each sensor frame, and the band's motion on its segment
+    ``wobble_rad`` (rotation vector of ``q_mounting_from_sensor``, rad: the slip ``Rx(slip)`` times
+    the soft-tissue wobble; zeros when the band is rigid and stays put), so
     ``q_world_from_upper_sensor = q_world_from_humerus * q_humerus_from_upper_sensor * exp(wobble)``.
     """
 
@@ -211,8 +221,8 @@ def simulate_trajectory(
     angles = trajectory.evaluate(t)
     inertial = inertial_truth(trajectory.evaluate, t, config.geometry, gyro_interval_s=1.0 / config.rate_hz)
     wobble = None
-    if upper.soft_tissue is not None or forearm.soft_tissue is not None:
-        inertial, wobble = apply_soft_tissue(
+    if any(st.soft_tissue is not None or st.model.slips for st in (upper, forearm)):
+        inertial, wobble = apply_band_motion(
             trajectory.evaluate, t, config, inertial, {"upper": upper, "forearm": forearm}
         )
     raw = {}
@@ -228,20 +238,23 @@ def simulate_trajectory(
 _SENSOR_QUATS = {"upper": "q_world_from_upper_sensor", "forearm": "q_world_from_forearm_sensor"}
 
 
-def apply_soft_tissue(
+def apply_band_motion(
     trajectory_eval: Callable[[FloatArray], FloatArray],
     t: FloatArray,
     config: SimConfig,
     inertial: InertialTruth,
     states: dict[str, MyoSensorState],
 ) -> tuple[InertialTruth, dict[str, FloatArray]]:
-    """The rigid kinematics ``inertial`` at the consecutive instants ``t`` with each band's wobble.
+    """The rigid kinematics ``inertial`` at the consecutive instants ``t`` with each band's motion on
+    its segment: the slip (``SensorModel.slip_deg``) and the soft-tissue wobble.
 
-    Returns the wobbling bands' pose and ideal signals (see the module docstring) and the wobble
-    rotation vectors ``(N, 3)`` rad per band (zeros for a rigid band). The wobble is driven by the
-    segment's angular acceleration in the mean-mounted band frame, by central differences of the
-    exact trajectory (step :data:`arm.DIFF_STEP_S`); the gyroscope is the mean rate over
-    ``(t - dt, t]``, the wobble at ``t - dt`` being the previous instant's (carried across chunks).
+    The band's orientation on its segment is ``q_segment_from_mounting * Rx(slip(t)) * exp(wobble(t))``.
+    Returns the moving bands' pose and ideal signals (see the module docstring) and the rotation
+    vectors ``(N, 3)`` rad per band of ``Rx(slip) exp(wobble)`` (zeros for a rigid band that stays
+    put). The wobble is driven by the segment's angular acceleration in the mean-mounted band frame,
+    by central differences of the exact trajectory (step :data:`arm.DIFF_STEP_S`); the gyroscope is
+    the mean rate over ``(t - dt, t]``, the wobble at ``t - dt`` being the previous instant's
+    (carried across chunks).
     """
     h = DIFF_STEP_S
     dt = 1.0 / config.rate_hz
@@ -253,22 +266,28 @@ def apply_soft_tissue(
     wobble: dict[str, FloatArray] = {}
     for name, state in states.items():
         q_name = _SENSOR_QUATS[name]
-        if state.soft_tissue is None:
+        if state.soft_tissue is None and not state.model.slips:
             wobble[name] = np.zeros((n, 3))
             continue
-        q_near = getattr(near, q_name)
-        q_m, q_0, q_p = q_near[:n], q_near[n : 2 * n], q_near[2 * n :]
-        alpha = (body_rate_rad_s(q_0, q_p, h) - body_rate_rad_s(q_m, q_0, h)) / h
-        theta_prev_last = state.soft_tissue.last_theta_rad
-        theta = state.soft_tissue.wobble(alpha)
-        theta_prev = np.vstack([theta_prev_last[None, :], theta[:-1]])
-        q_wobble = quat_from_rotvec(theta)
-        q_now = qmult(getattr(inertial.pose, q_name), q_wobble)
-        q_before = qmult(getattr(before, q_name), quat_from_rotvec(theta_prev))
+        if state.soft_tissue is not None:
+            q_near = getattr(near, q_name)
+            q_m, q_0, q_p = q_near[:n], q_near[n : 2 * n], q_near[2 * n :]
+            alpha = (body_rate_rad_s(q_0, q_p, h) - body_rate_rad_s(q_m, q_0, h)) / h
+            theta_prev_last = state.soft_tissue.last_theta_rad
+            theta = state.soft_tissue.wobble(alpha)
+            theta_prev = np.vstack([theta_prev_last[None, :], theta[:-1]])
+        else:
+            theta = theta_prev = np.zeros((n, 3))
+        q_band = qmult(quat_from_axis_angle(X_AXIS, state.model.slip_rad(t)), quat_from_rotvec(theta))
+        q_band_before = qmult(
+            quat_from_axis_angle(X_AXIS, state.model.slip_rad(t - dt)), quat_from_rotvec(theta_prev)
+        )
+        q_now = qmult(getattr(inertial.pose, q_name), q_band)
+        q_before = qmult(getattr(before, q_name), q_band_before)
         setattr(pose, q_name, q_now)
         gyr[name] = body_rate_rad_s(q_before, q_now, dt)
-        acc[name] = qrotate(qconj(q_wobble), inertial.acc_m_s2[name])
-        wobble[name] = theta
+        acc[name] = qrotate(qconj(q_band), inertial.acc_m_s2[name])
+        wobble[name] = rotation_from_quat(q_band).as_rotvec()
     return InertialTruth(pose=pose, gyr_rad_s=gyr, acc_m_s2=acc), wobble
 
 
