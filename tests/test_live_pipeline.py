@@ -427,3 +427,29 @@ def test_heading_status_reports_a_failing_update_only_while_it_fails() -> None:
     assert bg.failures == 1 and bg.error == "" and bg.status.startswith("elbow heading: corrected")
     assert bg.delta_rad == pytest.approx(0.5)
     bg.close()
+
+
+def test_heading_status_says_when_the_axes_moved() -> None:
+    from armtrack.pipeline.live_heading import BackgroundHeadingCorrector
+
+    class Moving:
+        initialized, delta_rad = False, 0.0
+
+        def __init__(self) -> None:
+            self.axes_moves: list[tuple[float, float]] = []
+
+        def update(self, *args):
+            self.initialized = True
+
+    bg = BackgroundHeadingCorrector(DT)
+    bg.corrector = Moving()
+    z = np.zeros(3)
+    bg.submit(None, None, z, z, z, z, DT)
+    bg.flush()
+    assert bg.status == "elbow heading: corrected from the elbow's constraint"
+    bg.corrector.axes_moves.append((187.6, 14.2))
+    assert bg.status.startswith(
+        "elbow heading: corrected from the elbow's constraint; its axes moved by 14 deg"
+    )
+    assert "188 s into the session" in bg.status and "recalibrate" in bg.status
+    bg.close()
