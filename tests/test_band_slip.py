@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from tests.test_soft_tissue import assert_gyro_integrates_to_the_band
 
 from armtrack.core.anatomy import X_AXIS
 from armtrack.core.quat import (
@@ -21,7 +22,6 @@ from armtrack.core.quat import (
     qmult,
     qrotate,
     quat_from_axis_angle,
-    quat_from_rotvec,
 )
 from armtrack.kinematics import heading_model as hm
 from armtrack.kinematics.heading import OnlineHeadingCorrector
@@ -102,13 +102,7 @@ def test_gyro_integrates_through_the_slip():
     _, tr = simulate(
         "random", 12.0, 1, _slipping(30.0, -20.0, at_s=4.0, ideal=True).with_sensors(soft_tissue_deg=2.0)
     )
-    dt = 1.0 / RATE
-    for name, q in (("upper", tr.q_world_from_upper_sensor), ("forearm", tr.q_world_from_forearm_sensor)):
-        steps = quat_from_rotvec(tr.gyr_ideal_rad_s[name][1:] * dt)
-        qi = q[0]
-        for k in range(len(steps)):
-            qi = qmult(qi, steps[k])
-        assert angle_between(qi, q[-1]) < 1e-8
+    assert_gyro_integrates_to_the_band(tr)
 
 
 # ------------------------------------------------------------------------------------ online, 2 DoF

@@ -60,10 +60,8 @@ def test_wobble_changes_sensors_but_not_segments_or_joint_angles():
         assert not np.allclose(rec0.sensors[name].gyr_rad_s, rec1.sensors[name].gyr_rad_s)
 
 
-@pytest.mark.parametrize("motion", ["random", "reach_forward"])
-def test_gyro_integrates_to_the_wobbling_orientation(motion):
-    """Strapdown integration of the ideal gyroscope reproduces the wobbling band (consistency)."""
-    _, tr = simulate(motion, 30.0, 1, SimConfig.ideal().with_sensors(soft_tissue_deg=5.0))
+def assert_gyro_integrates_to_the_band(tr) -> None:
+    """Strapdown integration of each band's ideal gyroscope from its first orientation ends at its last."""
     dt = 1.0 / RATE
     for name, q in (("upper", tr.q_world_from_upper_sensor), ("forearm", tr.q_world_from_forearm_sensor)):
         steps = quat_from_rotvec(tr.gyr_ideal_rad_s[name][1:] * dt)
@@ -71,6 +69,13 @@ def test_gyro_integrates_to_the_wobbling_orientation(motion):
         for k in range(len(steps)):
             qi = qmult(qi, steps[k])
         assert angle_between(qi, q[-1]) < 1e-8
+
+
+@pytest.mark.parametrize("motion", ["random", "reach_forward"])
+def test_gyro_integrates_to_the_wobbling_orientation(motion):
+    """Strapdown integration of the ideal gyroscope reproduces the wobbling band (consistency)."""
+    _, tr = simulate(motion, 30.0, 1, SimConfig.ideal().with_sensors(soft_tissue_deg=5.0))
+    assert_gyro_integrates_to_the_band(tr)
 
 
 def test_accelerometer_is_the_mounting_force_in_the_wobbling_frame():
