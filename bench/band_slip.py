@@ -4,8 +4,9 @@
 
 Simulated sessions (``random`` and ``drinking``, seeds 0 and 5) with the bands' slide
 (``SensorModel.slip_deg``, over 2 s) against the same sessions with the bands staying put; prints
-the report's elbow-angle MAE (deg) of ``process --online`` per 50 s window, and the process notes
-that say the axes moved (time, deg). Figures, never asserted (see docs/accuracy.md, "Long sessions").
+the report's elbow-angle MAE (deg) of ``process --online`` per 50 s window (and of offline ``process``
+on the sessions with the slide), and the process notes that say the axes moved (time, deg). Figures,
+never asserted (see docs/accuracy.md, "Long sessions").
 """
 
 from __future__ import annotations
@@ -23,11 +24,13 @@ from armtrack.sources.simulator import SimConfig, simulate
 WINDOW_S = 50.0
 
 
-def run(motion: str, seed: int, seconds: float, config: SimConfig) -> tuple[list[float], list[str]]:
+def run(
+    motion: str, seed: int, seconds: float, config: SimConfig, online: bool = True
+) -> tuple[list[float], list[str]]:
     rec, truth = simulate(motion, seconds, seed=seed, config=config)
     for s in rec.sensors.values():
         s.quat_wxyz = None  # 6D: the onboard heading is not used
-    res = process_recording(rec, "default", online=True)
+    res = process_recording(rec, "default", online=online)
     err = np.abs(res.columns["elbow_angle_deg"] - np.degrees(truth.elbow_angle_rad))
     t = res.columns["t"]
     edges = np.arange(0.0, seconds + 1e-9, WINDOW_S)
@@ -59,8 +62,12 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|---|---|" + "---|" * n_win + "---|")
     for motion in ("random", "drinking"):
         for seed in a.seeds:
-            for label, cfg in (("stay put", base), ("slide", slid)):
-                per, notes = run(motion, seed, a.seconds, cfg)
+            for label, cfg, online in (
+                ("stay put", base, True),
+                ("slide", slid, True),
+                ("slide, offline", slid, False),
+            ):
+                per, notes = run(motion, seed, a.seconds, cfg, online)
                 found = (re.search(r"moved by (\d+) deg .* (\d+) s after", n) for n in notes)
                 moved = "; ".join(f"{m[1]} deg at {m[2]} s" for m in found if m) or "none"
                 print(

@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from tests.test_soft_tissue import assert_gyro_integrates_to_the_band
 
 from armtrack.core.anatomy import X_AXIS
 from armtrack.core.quat import (
@@ -28,6 +27,7 @@ from armtrack.kinematics.heading import OnlineHeadingCorrector
 from armtrack.pipeline.process import process_recording
 from armtrack.sources.simulator import SimConfig, simulate
 from armtrack.sources.simulator.sensor_model import SensorModel
+from band_checks import assert_gyro_integrates_to_the_band
 
 RATE = 50.0
 
@@ -120,8 +120,11 @@ def _online_elbow_angle_error(config, seconds, seed=0):
 def test_online_elbow_filter_follows_a_slid_upper_band_and_says_so():
     t, err, notes = _online_elbow_angle_error(_slipping(25.0, 0.0, at_s=110.0), 240.0)
     moved = [n for n in notes if "axes moved" in n]
-    assert moved, notes
+    assert len(moved) == 1, notes  # one slide, one note
     assert "recalibrate" in moved[0]
+    t_moved = float(moved[0].split(" deg in the bands' frames ")[1].split(" s after")[0])
+    deg = float(moved[0].split("moved by ")[1].split(" deg")[0])
+    assert 110.0 < t_moved < 190.0 and 15.0 <= deg <= 35.0
     # recovered: the last 50 s are as good as a band that stayed put
     assert np.mean(err[t >= 190.0]) < 0.8
     assert np.mean(err[(t >= 60.0) & (t < 110.0)]) < 0.8  # and before the slip
@@ -191,8 +194,8 @@ def test_online_hinge_filter_refits_on_its_window_after_a_slip():
     assert np.rad2deg(hm.axis_angle_signless(corr.axes.j_forearm, j_f_after)) < 3.0
     assert abs(np.rad2deg(hm.wrap(corr.delta_rad - delta0))) < 2.0
     # reported, once the re-fits' windows held more of the new mounting than of the old
-    assert corr.axes_moves and all(110.0 < t_s < 200.0 for t_s, _ in corr.axes_moves)
-    assert 15.0 < sum(deg for _, deg in corr.axes_moves) < 35.0
+    assert len(corr.axes_moves) == 1 and 110.0 < corr.axes_moves[0][0] < 200.0
+    assert 15.0 < corr.axes_moves[0][1] < 35.0
 
 
 def test_online_hinge_filter_reports_no_move_without_a_slip():
@@ -214,6 +217,13 @@ def test_axes_move_watch_records_moves_beyond_the_threshold_only():
     assert w.observe(3.0, x, big) == pytest.approx(np.rad2deg(hm.axis_angle_signless(y, big)), abs=1e-9)
     assert w.observe(4.0, x, big) is None  # the new reference
     assert [m[0] for m in w.moves] == [3.0]
+    # a further move within a minute extends the same move, its angle counted from before it
+    bigger = qrotate(quat_from_axis_angle([1.0, 0, 0], np.deg2rad(40.0)), y)
+    assert w.observe(30.0, x, bigger) == pytest.approx(40.0, abs=1e-9)
+    assert w.moves == [(3.0, pytest.approx(40.0, abs=1e-9))]
+    # one later is a move of its own
+    assert w.observe(200.0, x, y) == pytest.approx(40.0, abs=1e-9)
+    assert [m[0] for m in w.moves] == [3.0, 200.0]
 
 
 def test_cli_simulates_a_slip_and_process_online_notes_it(tmp_path):

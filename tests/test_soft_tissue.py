@@ -19,6 +19,7 @@ from armtrack.sources.simulator.motions import get_motion
 from armtrack.sources.simulator.sensor_model import MyoSensorState, SensorModel
 from armtrack.sources.simulator.simulate import seed_streams, simulate_trajectory
 from armtrack.sources.simulator.soft_tissue import SoftTissueState, spring_filter, spring_gain
+from band_checks import assert_gyro_integrates_to_the_band
 
 RATE = 50.0
 
@@ -58,17 +59,6 @@ def test_wobble_changes_sensors_but_not_segments_or_joint_angles():
         dev = np.rad2deg(angle_between(q, q_mean[name]))
         assert 0.5 < np.sqrt(np.mean(dev**2)) < 10.0
         assert not np.allclose(rec0.sensors[name].gyr_rad_s, rec1.sensors[name].gyr_rad_s)
-
-
-def assert_gyro_integrates_to_the_band(tr) -> None:
-    """Strapdown integration of each band's ideal gyroscope from its first orientation ends at its last."""
-    dt = 1.0 / RATE
-    for name, q in (("upper", tr.q_world_from_upper_sensor), ("forearm", tr.q_world_from_forearm_sensor)):
-        steps = quat_from_rotvec(tr.gyr_ideal_rad_s[name][1:] * dt)
-        qi = q[0]
-        for k in range(len(steps)):
-            qi = qmult(qi, steps[k])
-        assert angle_between(qi, q[-1]) < 1e-8
 
 
 @pytest.mark.parametrize("motion", ["random", "reach_forward"])

@@ -42,7 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:
             f"--slip-{band}-deg",
             type=float,
             default=0.0,
-            help=f"the {band} band slides round its segment by this angle, deg (default: 0, it stays put)",
+            help=f"the {band} band turns round its segment's long axis by this angle, deg (default: 0)",
         )
     p.add_argument(
         "--slip-at-s",

@@ -491,7 +491,7 @@ class OnlineElbowHeadingCorrector:
         self._stride = max(1, round(1.0 / (FIT_RATE_HZ * self.dt_s)))
         self._count = 0
         self._buf: deque[tuple[float, FloatArray, FloatArray, FloatArray, FloatArray]] = deque(
-            maxlen=max(10, round(ONLINE_WINDOW_S * FIT_RATE_HZ))
+            maxlen=max(10, round(ONLINE_WINDOW_S / (self._stride * self.dt_s)))
         )
         self._moving_s = 0.0
         self._next = 0

@@ -113,32 +113,50 @@ def axis_angle_signless(a: FloatArray, b: FloatArray) -> float:
     return float(np.arccos(min(1.0, c)))
 
 
+#: Re-fits that move the axes within this many seconds of a reported move belong to the same move (a
+#: fit on a window follows a slide over several re-fits, as the window fills with the new mounting).
+AXES_MOVE_MERGE_S = 60.0
+
+
 class AxesMoveWatch:
     """Tells when an online filter's re-fitted joint axes moved away from where they had settled.
 
     :meth:`observe` with each accepted re-fit (time s since the first sample, the axis in the upper
     band's frame, the axis in the forearm band's frame): the first sets the reference; a later one
     further than :data:`AXES_MOVED_RAD` from it (either axis) is recorded in :attr:`moves` as
-    ``(time_s, angle_deg)`` and becomes the new reference. The filters follow the move by
-    themselves; a segment calibration made before it no longer holds.
+    ``(time_s, angle_deg)`` and becomes the new reference. Further moves within
+    :data:`AXES_MOVE_MERGE_S` of a recorded one extend it (its angle then counts from the axes before
+    it), so one slide is one entry. The filters follow the move by themselves; a segment calibration
+    made before it no longer holds.
     """
 
     def __init__(self) -> None:
         self._ref: tuple[FloatArray, FloatArray] | None = None
+        self._before: tuple[FloatArray, FloatArray] | None = None  # the axes before the latest move
+        self._last_s = -np.inf
         self.moves: list[tuple[float, float]] = []
 
     def observe(self, time_s: float, axis_upper: FloatArray, axis_forearm: FloatArray) -> float | None:
-        """Record a re-fit; returns the move (deg) when it counts as one, else None."""
+        """Record a re-fit; returns the (possibly extended) move (deg) when it counts as one, else None."""
         u, f = np.asarray(axis_upper, float), np.asarray(axis_forearm, float)
         if self._ref is None:
             self._ref = (u, f)
             return None
-        ang = max(axis_angle_signless(self._ref[0], u), axis_angle_signless(self._ref[1], f))
-        if ang <= AXES_MOVED_RAD:
+        if max(axis_angle_signless(self._ref[0], u), axis_angle_signless(self._ref[1], f)) <= AXES_MOVED_RAD:
             return None
+        extend = self._before is not None and time_s - self._last_s <= AXES_MOVE_MERGE_S
+        if not extend:
+            self._before = self._ref
+        assert self._before is not None
+        ang = max(axis_angle_signless(self._before[0], u), axis_angle_signless(self._before[1], f))
+        entry = (self.moves[-1][0] if extend else float(time_s), float(np.rad2deg(ang)))
+        if extend:
+            self.moves[-1] = entry
+        else:
+            self.moves.append(entry)
         self._ref = (u, f)
-        self.moves.append((float(time_s), float(np.rad2deg(ang))))
-        return self.moves[-1][1]
+        self._last_s = float(time_s)
+        return entry[1]
 
 
 class RestTracker:

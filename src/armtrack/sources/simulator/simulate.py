@@ -18,7 +18,10 @@ expressed in the moving band's frame) follow from that trajectory, and so does i
 Truth: the segments (and so the ISB angles) are unchanged; ``q_world_from_*_sensor`` and the ideal
 signals are the wobbling band's; ``elbow_angle_rad`` is the angle between the *mean-mounted* bands' x
 axes (the elbow's angle as the report defines it from the bands' mounting on the limb: the wobble is a
-measurement error of the band, not a change of the elbow); ``wobble_rad`` the wobble rotation vectors.
+measurement error of the band, not a change of the elbow); ``wobble_rad`` the rotation vectors of
+``Rx(slip) exp(theta)``. The slip turns the band in place about its x: its position on the limb, and so
+the lever arm its accelerometer feels, is the mounting's (a 25 deg slide moves it ~2 cm round the limb,
+ignored).
 
 Seeding: ``seed`` drives three independent streams (motion, upper band, forearm band), so the same
 seed gives the same motion whatever the sensor model.
@@ -273,6 +276,8 @@ def apply_band_motion(
             q_near = getattr(near, q_name)
             q_m, q_0, q_p = q_near[:n], q_near[n : 2 * n], q_near[2 * n :]
             alpha = (body_rate_rad_s(q_0, q_p, h) - body_rate_rad_s(q_m, q_0, h)) / h
+            if state.model.slips:  # the wobble acts in the slid band's frame: drive it there
+                alpha = qrotate(quat_from_axis_angle(X_AXIS, -state.model.slip_rad(t)), alpha)
             theta_prev_last = state.soft_tissue.last_theta_rad
             theta = state.soft_tissue.wobble(alpha)
             theta_prev = np.vstack([theta_prev_last[None, :], theta[:-1]])
