@@ -518,11 +518,7 @@ class OnlineElbowHeadingCorrector:
         if self._moving_s < self._next_s or len(self._buf) < 10:
             return
         self._next += 1
-        self._next_s = (
-            ONLINE_SCHEDULE_S[self._next]
-            if self._next < len(ONLINE_SCHEDULE_S)
-            else self._next_s + ONLINE_REPEAT_S
-        )
+        self._next_s = hm.refit_due_s(ONLINE_SCHEDULE_S, ONLINE_REPEAT_S, self._next)
         t = np.array([b[0] for b in self._buf])
         cols = [np.array([b[k] for b in self._buf]) for k in range(1, 5)]
         dt_fit = float(np.median(np.diff(t)))

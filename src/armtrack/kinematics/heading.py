@@ -389,6 +389,7 @@ class OnlineHeadingCorrector:
         self._t = 0.0
         self._moving = 0
         self._next_axis = 0
+        self._due_s = ONLINE_AXIS_SCHEDULE_S[0]  # seconds of motion at which the next re-solve is due
         self._prev_fit: Axes | None = None
         self._rest = hm.RestTracker()
         self._axes_watch = hm.AxesMoveWatch()
@@ -406,14 +407,9 @@ class OnlineHeadingCorrector:
         self._hist.append((self._t, np.array(q_u, float), np.array(q_f, float), gu, gf, acc))
         if max(np.linalg.norm(gu), np.linalg.norm(gf)) > MOVING_RATE_RAD_S:
             self._moving += 1
-        k = self._next_axis
-        due = (
-            ONLINE_AXIS_SCHEDULE_S[k]
-            if k < len(ONLINE_AXIS_SCHEDULE_S)
-            else ONLINE_AXIS_SCHEDULE_S[-1] + ONLINE_REPEAT_S * (k + 1 - len(ONLINE_AXIS_SCHEDULE_S))
-        )
-        if self._moving * self.dt_s >= due:
+        if self._moving * self.dt_s >= self._due_s:
             self._next_axis += 1
+            self._due_s = hm.refit_due_s(ONLINE_AXIS_SCHEDULE_S, ONLINE_REPEAT_S, self._next_axis)
             self._resolve()
             if self._next_axis == len(ONLINE_AXIS_SCHEDULE_S):
                 # schedule done: from now on the re-solves see the last ONLINE_WINDOW_S only

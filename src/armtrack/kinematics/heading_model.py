@@ -100,6 +100,13 @@ class StartClock:
             self.started_at_s = self.elapsed_s
 
 
+def refit_due_s(schedule_s: tuple[float, ...], repeat_s: float, k: int) -> float:
+    """Seconds of motion at which an online filter's ``k``-th re-fit (from 0) is due: its start-up
+    ``schedule_s``, then every ``repeat_s`` after the schedule's last."""
+    n = len(schedule_s)
+    return schedule_s[k] if k < n else schedule_s[-1] + repeat_s * (k + 1 - n)
+
+
 #: A re-fit that moves an axis (in its band's frame) this far from where it had settled says the band
 #: moved on the limb (slid round it, or was taken off and put back): 10 deg, beyond the re-fits' own
 #: scatter on natural motion (at most 3 deg between successive fits in simulated 400 s sessions) and
