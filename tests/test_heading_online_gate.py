@@ -58,3 +58,74 @@ def test_consistent_axes_start_the_correction_after_the_second_fit():
     assert corr.initialized and corr.axes is not None
     err = rel_error_deg(s.q_u, q, s.q_u_true, s.q_f_true)
     assert np.mean(err[s.t > 20]) < 2.0
+
+
+def _tilted(j: np.ndarray, deg: float) -> np.ndarray:
+    """``j`` turned by ``deg`` about an axis perpendicular to it."""
+    perp = np.cross(j, [1.0, 0, 0]) if abs(j[0]) < 0.9 else np.cross(j, [0, 1.0, 0])
+    return qrotate(quat_from_axis_angle(perp / np.linalg.norm(perp), np.deg2rad(deg)), j)
+
+
+def test_hinge_misfit_separates_the_joint_axes_from_wrong_ones():
+    """Right axes leave the corrected world axes aligned; axes 40 deg off leave them far apart."""
+    for seed in (23, 24, 25):
+        s = make(seed=seed, seconds=30.0, dt=0.02)
+        args = (s.t, s.q_u, s.q_f, s.gyr_u, s.gyr_f)
+        right = HingeAxes(s.j_u, s.j_f, 1.0, True, "true")
+        hc = heading.correct_heading_offline(*args, axes=right, dof=1, refine_axes=False)
+        assert heading.hinge_misfit_rad(s.q_u, hc) < np.deg2rad(1.0)
+        wrong = HingeAxes(s.j_u, _tilted(s.j_f, 40.0), 1.0, True, "wrong")
+        hc = heading.correct_heading_offline(*args, axes=wrong, dof=1, refine_axes=False)
+        assert heading.hinge_misfit_rad(s.q_u, hc) > heading.ONLINE_HINGE_MISFIT_RAD
+
+
+def test_a_confirmed_refit_that_misfits_the_hinge_does_not_replace_good_axes(monkeypatch):
+    """Once started with the joint's axes, later fits that agree with each other but leave the hinge's
+    two world axes far apart (an equal-cost wrong minimum of the gyroscope fit) are not used."""
+    s = make(seed=26, seconds=40.0, dt=0.02)
+    calls = []
+
+    def wrong_later(*a, **k):
+        calls.append(1)
+        j_f = s.j_f if len(calls) <= 3 else _tilted(s.j_f, 40.0)
+        return HingeAxes(s.j_u, j_f, 0.9, True, "fit")
+
+    monkeypatch.setattr(heading, "_estimate_axes", wrong_later)
+    monkeypatch.setattr(heading, "correct_heading_offline", _no_refine(heading.correct_heading_offline))
+    corr = heading.OnlineHeadingCorrector(0.02, dof=1)
+    q = corr.process(*(getattr(s, n) for n in ARGS))
+    assert len(calls) >= 8 and corr.initialized
+    assert np.rad2deg(heading._axes_angle(corr.axes, HingeAxes(s.j_u, s.j_f, 1.0, True, ""))) < 1.0
+    err = rel_error_deg(s.q_u, q, s.q_u_true, s.q_f_true)
+    assert np.mean(err[s.t > 10]) < 2.0
+
+
+def _no_refine(fn):
+    """The offline correction with the axes kept as given (so a test's wrong axes stay wrong)."""
+
+    def run(*a, **k):
+        k["refine_axes"] = False
+        return fn(*a, **k)
+
+    return run
+
+
+def test_an_unconfirmed_refit_keeps_the_axes_in_use(monkeypatch):
+    """Once started, a re-fit that does not agree with the one before it (fits jumping between
+    minima) does not replace the axes; the heading is re-solved with the axes in use."""
+    s = make(seed=27, seconds=40.0, dt=0.02)
+    calls = []
+
+    def jumping_later(*a, **k):
+        calls.append(1)
+        j_f = s.j_f if len(calls) <= 3 or len(calls) % 2 else _tilted(s.j_f, 30.0)
+        return HingeAxes(s.j_u, j_f, 0.9, True, "fit")
+
+    monkeypatch.setattr(heading, "_estimate_axes", jumping_later)
+    corr = heading.OnlineHeadingCorrector(0.02, dof=1)
+    q = corr.process(*(getattr(s, n) for n in ARGS))
+    assert len(calls) >= 8  # re-fits jumped several times after the start
+    assert corr.initialized
+    assert np.rad2deg(heading._axes_angle(corr.axes, HingeAxes(s.j_u, s.j_f, 1.0, True, ""))) < 3.0
+    err = rel_error_deg(s.q_u, q, s.q_u_true, s.q_f_true)
+    assert np.mean(err[s.t > 10]) < 2.0

@@ -36,7 +36,12 @@ heading; the filter restarts at the smoother's last value and recent drift rate.
 it re-solves every :data:`ONLINE_REPEAT_S` of motion on the last :data:`ONLINE_WINDOW_S` only, so the
 axes follow a band that slid (a window that does not excite the axes changes nothing). Estimated axes are
 first used only once two successive fits agree within :data:`ONLINE_AXIS_CONSISTENCY_RAD` (an axis
-that still moves when more motion is added is not determined by the data yet).
+that still moves when more motion is added is not determined by the data yet). Once started, during
+the schedule a fit that does not agree with the one before it does not replace the axes in use (the
+heading is re-solved with those), nor does a fit whose corrected hinge leaves the two world axes
+further apart (median, :func:`hinge_misfit_rad`) than :data:`ONLINE_HINGE_MISFIT_RAD` and than the
+axes in use do: the gyroscope fit on a few seconds of soft-mounted motion has near-equal-cost minima
+far from the joint's axes.
 A wrong early lock (poor first axes, an axis near vertical where the heading is unobservable) is so
 replaced within one schedule step. The re-solves cost O(history) at those instants only (the
 history is capped at the window once the schedule is done); every other sample is O(1). Before the
@@ -111,6 +116,15 @@ ONLINE_RESTART_STD_RAD = np.deg2rad(2.0)
 #: motion is added is not yet determined by the data, whatever its information figure says.
 ONLINE_AXIS_CONSISTENCY_RAD = 2 * hm.AXIS_NOISE_RAD
 
+#: Once started (1 DoF), a re-fit does not replace the axes in use when the median angle between the
+#: corrected world directions of its two axes exceeds this (rad) and the axes in use's own: ``HUBER_K``
+#: x the heading model's 3 deg axis noise, i.e. more than half the samples would be outliers of the
+#: hinge model. Measured on DIODEM pairs started 30 s late: fits 23-27 deg off the joint's axes leave
+#: 8-10 deg; fits within 10 deg leave 0.2-4 deg on every recording. Not a gate on the first start: a
+#: joint that is no hinge (an elbow with pronation on ``--joint hinge``) misfits with any axes, and a
+#: correction from them still beats none.
+ONLINE_HINGE_MISFIT_RAD = hm.HUBER_K * hm.AXIS_NOISE_RAD
+
 Axes = HingeAxes | ElbowAxes
 
 
@@ -148,6 +162,20 @@ def _estimate_axes(dof, gyr_u, gyr_f, q_u, q_f, acc_u, acc_f, dt):
     if dof == 1:
         return estimate_hinge_axes(gyr_u, gyr_f, q_u, q_f, acc_u, acc_f, dt_s=dt)
     return estimate_elbow_axes(gyr_u, gyr_f, q_u, q_f, acc_u, acc_f, dt_s=dt)
+
+
+def hinge_misfit_rad(q_world_from_upper: FloatArray, hc: HeadingCorrection) -> float:
+    """Median angle (rad) between ``q_u j_u`` and the corrected ``q_f j_f`` (0 for ``dof=2``).
+
+    For a hinge both are one physical axis; what is left after the heading correction is the axes'
+    and the inclinations' error (a few degrees). Much more says the axes are not the joint's.
+    """
+    if hc.dof != 1:
+        return 0.0
+    j_u, j_f = _axes_vectors(hc.axes)
+    a_u = qrotate(q_world_from_upper, j_u)
+    a_f = qrotate(hc.q_world_from_forearm, j_f)
+    return float(np.median(np.arccos(np.clip(np.sum(a_u * a_f, axis=1), -1.0, 1.0))))
 
 
 def _axes_angle(a: Axes, b: Axes) -> float:
@@ -391,6 +419,7 @@ class OnlineHeadingCorrector:
         self._next_axis = 0
         self._due_s = ONLINE_AXIS_SCHEDULE_S[0]  # seconds of motion at which the next re-solve is due
         self._prev_fit: Axes | None = None
+        self._axes_misfit = 0.0  # hinge_misfit_rad of the axes in use when they were last re-solved
         self._rest = hm.RestTracker()
         self._axes_watch = hm.AxesMoveWatch()
 
@@ -438,13 +467,30 @@ class OnlineHeadingCorrector:
             if not axes.excited:
                 return
             prev, self._prev_fit = self._prev_fit, axes
-            if not self.initialized and (
+            in_schedule = self._next_axis <= len(ONLINE_AXIS_SCHEDULE_S)
+            if (not self.initialized or in_schedule) and (
                 prev is None or _axes_angle(prev, axes) > ONLINE_AXIS_CONSISTENCY_RAD
             ):
-                return  # first estimate(s) not yet confirmed by more data: keep the output uncorrected
+                if not self.initialized or self.axes is None:
+                    return  # estimate not yet confirmed by more data: keep the output uncorrected
+                axes = self.axes  # not confirmed: re-solve the heading with the axes in use
+        refine = self._given_axes is None
         hc = correct_heading_offline(
-            t, q_u, q_f, g_u, g_f, a_u, a_f, axes=axes, dof=self.dof, refine_axes=self._given_axes is None
+            t, q_u, q_f, g_u, g_f, a_u, a_f, axes=axes, dof=self.dof, refine_axes=refine
         )
+        misfit = hinge_misfit_rad(q_u, hc) if refine else 0.0
+        if (
+            self.initialized
+            and self.axes is not None
+            and axes is not self.axes
+            and misfit > max(ONLINE_HINGE_MISFIT_RAD, self._axes_misfit)
+        ):
+            # the new fit explains the orientations worse than the axes in use: keep those
+            hc = correct_heading_offline(
+                t, q_u, q_f, g_u, g_f, a_u, a_f, axes=self.axes, dof=self.dof, refine_axes=True
+            )
+            misfit = hinge_misfit_rad(q_u, hc)
+        self._axes_misfit = misfit
         self.axes = hc.axes
         self.carrying_cos = hc.carrying_cos
         if self._given_axes is None and self._next_axis >= len(ONLINE_AXIS_SCHEDULE_S):

@@ -1,0 +1,144 @@
+"""Held-out-style variants of the pair recordings: does the comparison hold on data not tuned on?
+
+    python -m bench.accuracy.variants [--no-ring] [--only diodem|openaxes]
+
+armtrack is judged on recordings it has never seen. The recordings here were used for development, so
+their figures may flatter it. This script scores the same methods, in one go, on variants of those
+recordings that no parameter was chosen on (diagnosis only, nothing in armtrack reads it):
+
+* **late start**: the recording from ``t0`` = 15 s and 30 s on (the filters start cold there: other
+  first motions, other initial heading offsets; the online start-up is a new problem each time);
+* **swapped roles**: the forearm IMU read as the upper one and back (the relative orientation is
+  conjugated; a method that assumes which side is which shows it here);
+* **50 Hz** (the Myo's rate): DIODEM resampled to 50 Hz instead of the bench's 100 Hz (truth aligned
+  with the same convention), OpenAXES from 125 Hz, so a constant counted in samples instead of
+  seconds shows.
+
+For each variant: the best anchor (VQF, VQF + 1D corr., RING when installed), armtrack offline and
+online (the hinge path, ``dof=1``, as in ``bench.accuracy``), and whether the issue's targets hold
+(offline <= 0.8 x, online <= 1 x the best anchor). Same metric as the main table (after 5 s of the
+variant).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import replace
+
+import numpy as np
+from bench.accuracy import anchors, data
+from bench.accuracy.run import score_pair
+
+from armtrack.core.quat import slerp_series
+
+T0_S = (15.0, 30.0)
+METHODS = ("vqf", "vqf_1d_corr", "ring", "armtrack_offline", "armtrack_online")
+ANCHORS = ("vqf", "vqf_1d_corr", "ring")
+MIN_LEFT_S = 20.0
+
+
+def late_start(tr: data.PairTrial, t0: float) -> data.PairTrial:
+    """``tr`` from ``t0`` on, its clock restarted at 0."""
+    m = tr.t >= t0
+    return replace(
+        tr,
+        name=f"{tr.name} from {t0:.0f} s",
+        t=tr.t[m] - tr.t[m][0],
+        upper=data.Imu(tr.upper.acc[m], tr.upper.gyr[m]),
+        forearm=data.Imu(tr.forearm.acc[m], tr.forearm.gyr[m]),
+        q_true_upper=tr.q_true_upper[m],
+        q_true_forearm=tr.q_true_forearm[m],
+        valid=tr.valid[m],
+    )
+
+
+def swapped(tr: data.PairTrial) -> data.PairTrial:
+    """``tr`` with its two IMUs (and truths) exchanged."""
+    return replace(
+        tr,
+        name=f"{tr.name} swapped",
+        upper=tr.forearm,
+        forearm=tr.upper,
+        q_true_upper=tr.q_true_forearm,
+        q_true_forearm=tr.q_true_upper,
+    )
+
+
+def at_50_hz(tr: data.PairTrial) -> data.PairTrial:
+    """``tr`` resampled to 50 Hz: IMU samples linearly, the truth by slerp, at the same instants
+    (OpenAXES: its truth is synchronised sample by sample, so no convention shift is involved)."""
+    t = np.arange(tr.t[0], tr.t[-1], 0.02)
+    ok = tr.valid
+    return replace(
+        tr,
+        name=f"{tr.name} at 50 Hz",
+        t=t - t[0],
+        upper=data.Imu(*(data._interp_rows(tr.t, x, t) for x in (tr.upper.acc, tr.upper.gyr))),
+        forearm=data.Imu(*(data._interp_rows(tr.t, x, t) for x in (tr.forearm.acc, tr.forearm.gyr))),
+        q_true_upper=slerp_series(tr.t[ok], tr.q_true_upper[ok], t),
+        q_true_forearm=slerp_series(tr.t[ok], tr.q_true_forearm[ok], t),
+        valid=np.ones(len(t), dtype=bool),
+    )
+
+
+def variants(trials: list[data.PairTrial]) -> list[data.PairTrial]:
+    out = []
+    for tr in trials:
+        out.append(swapped(tr))
+        if tr.meta.get("dataset") == "openaxes":
+            out.append(at_50_hz(tr))
+        for t0 in T0_S:
+            if tr.t[-1] - t0 >= MIN_LEFT_S:
+                out.append(late_start(tr, t0))
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--no-ring", action="store_true", help="do not run RING even when installed")
+    ap.add_argument("--only", choices=("diodem", "openaxes"))
+    args = ap.parse_args(argv)
+    if not data.available():
+        print(f"data directory {data.DATA_ROOT} not found", file=sys.stderr)
+        return 2
+    methods = tuple(m for m in METHODS if m != "ring" or (not args.no_ring and anchors.ring_available()))
+    base: list[data.PairTrial] = []
+    extra: list[data.PairTrial] = []
+    if args.only in (None, "diodem"):
+        base += data.load_diodem(rigid=True) + data.load_diodem(rigid=False)
+        for rigid in (True, False):
+            extra += [replace(tr, name=f"{tr.name} at 50 Hz") for tr in data.load_diodem(rigid, rate_hz=50.0)]
+    if args.only in (None, "openaxes"):
+        base += data.load_openaxes()
+    cols = " | ".join(methods)
+    print(f"| variant | {cols} | best anchor | offline / limit | online / limit |")
+    print("|---|" + "---|" * (len(methods) + 3))
+    met_off = met_on = n = 0
+    for tr in variants(base) + extra:
+        row = {}
+        for m in methods:
+            try:
+                row[m] = score_pair(tr, m)
+            except Exception as exc:  # a failing method is reported, not fatal
+                print(f"# {tr.name} / {m} failed: {exc!r}", file=sys.stderr)
+                row[m] = float("nan")
+        best = float(np.nanmin([row[m] for m in ANCHORS if m in row]))
+        off, on = row["armtrack_offline"], row["armtrack_online"]
+        ok_off, ok_on = off <= 0.8 * best, on <= best
+        met_off += ok_off
+        met_on += ok_on
+        n += 1
+        vals = " | ".join(f"{row[m]:.2f}" for m in methods)
+        v_off, v_on = ("met" if ok else "MISSED" for ok in (ok_off, ok_on))
+        print(
+            f"| {tr.name} | {vals} | {best:.2f} | {off:.2f} / {0.8 * best:.2f} {v_off}"
+            f" | {on:.2f} / {best:.2f} {v_on} |",
+            flush=True,
+        )
+    print(f"\noffline target met on {met_off} of {n} variants, online on {met_on} of {n}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
