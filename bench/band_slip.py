@@ -5,8 +5,9 @@
 Simulated sessions (``random`` and ``drinking``, seeds 0 and 5) with the bands' slide
 (``SensorModel.slip_deg``, over 2 s) against the same sessions with the bands staying put; prints
 the report's elbow-angle MAE (deg) of ``process --online`` per 50 s window (and of offline ``process``
-on the sessions with the slide), and the process notes that say the axes moved (time, deg). Figures,
-never asserted (see docs/accuracy.md, "Long sessions").
+on the sessions with the slide), and the process notes that say the axes moved (time, deg), online
+or offline. Figures, never asserted (see docs/accuracy.md, "Long sessions"). ``--motions`` picks
+other simulated motions (``elbow_flexion``: an upper arm hanging still, where a slide is not seen).
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ def run(
     t = res.columns["t"]
     edges = np.arange(0.0, seconds + 1e-9, WINDOW_S)
     per = [float(np.mean(err[(t >= a) & (t < b)])) for a, b in itertools.pairwise(edges)]
-    return per, [n for n in res.notes if "axes moved" in n]
+    return per, [n for n in res.notes if "moved by" in n]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -45,6 +46,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--upper-deg", type=float, default=25.0)
     ap.add_argument("--forearm-deg", type=float, default=-20.0)
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 5])
+    ap.add_argument("--motions", nargs="+", default=["random", "drinking"])
     a = ap.parse_args(argv)
     base = SimConfig()
     slid = replace(
@@ -60,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"(upper / forearm band) at {a.at:g} s\n")
     print(f"| motion | seed | bands | {head} | axes-moved notes |")
     print("|---|---|---|" + "---|" * n_win + "---|")
-    for motion in ("random", "drinking"):
+    for motion in a.motions:
         for seed in a.seeds:
             for label, cfg, online in (
                 ("stay put", base, True),

@@ -104,8 +104,12 @@ def test_demo_shows_a_moving_arm(demo_server: str, tmp_path: Path) -> None:
             js = f"() => /frames [1-9][0-9]+/.test(document.querySelector('{sel}').innerText)"
             page.wait_for_function(js, timeout=20_000)
             first_count = counter.inner_text()
-            time.sleep(1.0)  # let three.js render the arm
+            # let three.js render the arm: software WebGL on a loaded 2-core machine can take seconds
+            deadline = time.monotonic() + 15.0
             shot1 = canvas.screenshot()
+            while orange_pixels(shot1) <= 100 and time.monotonic() < deadline:
+                time.sleep(0.5)
+                shot1 = canvas.screenshot()
             time.sleep(1.0)
             shot2 = canvas.screenshot()
             (tmp_path / "arm1.png").write_bytes(shot1)

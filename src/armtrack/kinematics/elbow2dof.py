@@ -28,7 +28,9 @@ recording), and the twist is chosen with a weak zero-mean prior on the relative 
 **Offline** (:func:`correct_heading_elbow_offline`): the same, or with given axes a grid + Viterbi over
 the heading only, then robust Gauss-Newton over a piecewise-linear ``delta`` (knots 0.5 s, samples
 decimated to 5 Hz) with the drift model as a banded smoothness prior (rests, with no information,
-hold the estimate), evaluated at every sample by interpolation.
+hold the estimate), evaluated at every sample by interpolation. A recording of two minutes or more is
+first searched for a band that slid round the arm (:func:`slide_splits`: the flexion axis' twist per
+minute); the parts before and after a move are corrected on their own (``axes_moves``).
 
 **Online** (:class:`OnlineElbowHeadingCorrector`): an extended Kalman filter on ``[delta, rate]`` with
 the same residuals (Huber-gated, plain floats per sample). Axes (and a fresh heading) come from the
@@ -43,6 +45,7 @@ forearm) keeps the axes it has. Until the first estimate the output is uncorrect
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections import deque
 from dataclasses import dataclass, field
@@ -97,6 +100,10 @@ MIN_QUALITY = 0.6
 #: between twists the motion cannot separate (a still, near-vertical upper arm).
 DELTA_PRIOR_STD_RAD = np.pi / math.sqrt(3.0)
 
+#: Offline, blocks (s) whose flexion-axis twist is searched on their own to find a band that slid
+#: round the arm (as the online re-fit window: a minute of natural motion identifies the twist).
+SLIDE_BLOCK_S = 60.0
+
 ONLINE_SCHEDULE_S = (1.5, 3.0, 6.0, 12.0, 24.0, 48.0, 96.0)
 #: After the schedule, seconds of motion between re-fits (one costs ~20 ms on the window).
 ONLINE_REPEAT_S = 15.0
@@ -131,12 +138,16 @@ class ElbowHeadingCorrection:
 
     ``q_world_from_forearm`` (N, 4) corrected forearm orientation, ``delta_rad`` (N,) heading applied,
     ``axes`` used, ``weight`` (N,) robust weight of each sample's constraints (0 rejected .. 1 trusted).
+    ``axes_moves``: where the flexion axis moved in the upper band's frame (a band slid round the arm),
+    ``(s since the first sample, deg)``; the recording was then corrected in parts, each with its own
+    axes, and ``axes`` are those of the longest part.
     """
 
     q_world_from_forearm: FloatArray
     delta_rad: FloatArray
     axes: Elbow2DofAxes
     weight: FloatArray
+    axes_moves: list[tuple[float, float]] = field(default_factory=list)
     carrying_cos: float = field(init=False)
 
     def __post_init__(self) -> None:
@@ -336,6 +347,136 @@ def _fit_indices(t: FloatArray, gyr_u: FloatArray, gyr_f: FloatArray) -> NDArray
     return np.concatenate([idx[bounds[k] : bounds[k + 1]] for k in chosen])
 
 
+def _window_forms(t, q_u, q_f, gyr_u, gyr_f):
+    """Per :data:`WINDOW_S` window, the gyro residual's cost as a function of twist and heading.
+
+    On the samples decimated to :data:`SMOOTH_RATE_HZ`, the residual of the flexion-axis twist
+    ``alpha`` about the upper band's x and heading ``delta`` is ``u(delta) . (cos alpha c_y + sin alpha
+    c_z)`` with ``u = (cos delta, sin delta, 1)`` (as :func:`_twist_search`, uncapped), so a window's
+    cost is ``u^T M(alpha) u`` with ``M = cos^2 Syy + sin^2 Szz + cos sin Syz`` from three 3x3 sums.
+    Returns ``(window start times (W,), syy, szz, syz (W, 3, 3))``, normalised by the noise model
+    (variances inflated by the correlation time).
+    """
+    idx = np.arange(0, len(t), _stride(t, SMOOTH_RATE_HZ))
+    t, q_u, q_f, gyr_u, gyr_f = t[idx], q_u[idx], q_f[idx], gyr_u[idx], gyr_f[idx]
+    dt = float(np.median(np.diff(t)))
+    scale = 1.0 / math.sqrt(max(hm.CORRELATION_TIME_S / dt, 1.0))
+    inv = scale / em.sigmas(gyr_u, gyr_f)[:, 0:1]
+    ex, ey, ez = np.eye(3)
+    q, w_u, p = qrotate(q_f, ex), qrotate(q_u, gyr_u), qrotate(q_f, gyr_f)
+    cy = em.coefficients(qrotate(q_u, ey), q, w_u, p, 0.0)[:, 0] * inv
+    cz = em.coefficients(qrotate(q_u, ez), q, w_u, p, 0.0)[:, 0] * inv
+    _, bounds = _windows(t)
+    win = bounds[:-1]
+    syy = np.add.reduceat(cy[:, :, None] * cy[:, None, :], win, axis=0)
+    szz = np.add.reduceat(cz[:, :, None] * cz[:, None, :], win, axis=0)
+    syz = np.add.reduceat(cy[:, :, None] * cz[:, None, :], win, axis=0)
+    return t[win], syy, szz, syz + syz.transpose(0, 2, 1)
+
+
+def _form_cost(syy, szz, syz, alpha: FloatArray, delta: FloatArray) -> FloatArray:
+    """Window costs ``(W, len(alpha), len(delta))`` of :func:`_window_forms`'s quadratic forms."""
+    ca, sa = np.cos(alpha)[None, :, None, None], np.sin(alpha)[None, :, None, None]
+    m = ca * ca * syy[:, None] + sa * sa * szz[:, None] + ca * sa * syz[:, None]  # (W, A, 3, 3)
+    u = np.stack([np.cos(delta), np.sin(delta), np.ones_like(delta)], axis=1)
+    uu = (u[:, :, None] * u[:, None, :]).reshape(len(delta), 9)
+    return m.reshape(len(m), len(alpha), 9) @ uu.T
+
+
+def _twist_grid() -> FloatArray:
+    return np.linspace(0.0, np.pi, ALPHA_BINS, endpoint=False)
+
+
+def block_twists(t_win: FloatArray, wcost: FloatArray) -> tuple[NDArray[np.intp], FloatArray, FloatArray]:
+    """The flexion axis' twist per :data:`SLIDE_BLOCK_S` block from window costs ``(W, ALPHA_BINS)``
+    (minimised over the heading, which is free between windows; windows starting at ``t_win``).
+
+    Returns ``(block of each window (W,), alpha per block (B,) rad in [0, pi) refined between grid
+    bins, gap per block (B,))``, ``gap`` as :func:`_twist_search`'s (identified from
+    :data:`MIN_ALPHA_GAP`).
+    """
+    agrid = _twist_grid()
+    block = ((t_win - t_win[0]) // SLIDE_BLOCK_S).astype(np.intp)
+    total = np.zeros((int(block[-1]) + 1, ALPHA_BINS))
+    np.add.at(total, block, wcost)
+    best = np.argmin(total, axis=1)
+    rows = np.arange(len(total))
+    # parabola through the best bin and its neighbours (the twist is periodic in pi)
+    c0, cm, cp = total[rows, best], total[rows, (best - 1) % ALPHA_BINS], total[rows, (best + 1) % ALPHA_BINS]
+    curv = cm + cp - 2 * c0
+    shift = np.where(curv > 0, 0.5 * (cm - cp) / np.where(curv > 0, curv, 1.0), 0.0)
+    alpha = (agrid[best] + np.clip(shift, -0.5, 0.5) * np.pi / ALPHA_BINS) % np.pi
+    far = np.abs(hm.wrap(2 * (agrid[None, :] - agrid[best][:, None]))) / 2 >= np.deg2rad(20.0)
+    gap = np.min(np.where(far, total, np.inf), axis=1) - c0
+    return block, alpha, gap
+
+
+def _twist_diff(a: float, b: float) -> float:
+    """Angle (rad) between two twists (axes without sign: period pi)."""
+    return abs(float(hm.wrap(2.0 * (a - b)))) / 2.0
+
+
+def _twist_moves(block, alpha, gap, wcost) -> list[tuple[int, float]]:
+    """Twist changes between identified blocks: ``[(window index of the split, angle rad)]``."""
+    ident = [b for b in range(len(alpha)) if gap[b] >= MIN_ALPHA_GAP]
+    agrid = _twist_grid()
+
+    def circ_mean(blocks: list[int]) -> float:
+        return float(np.angle(np.mean(np.exp(2j * alpha[blocks]))) / 2.0) % np.pi
+
+    def nearest_bin(a: float) -> int:
+        return int(np.argmin([_twist_diff(a, g) for g in agrid]))
+
+    moves: list[tuple[int, float]] = []
+    part = ident[:1]
+    k = 1
+    while k < len(ident):
+        ref = circ_mean(part)
+        b = ident[k]
+        if _twist_diff(alpha[b], ref) <= hm.AXES_MOVED_RAD:
+            part.append(b)
+            k += 1
+            continue
+        nxt = ident[k + 1] if k + 1 < len(ident) else None
+        if nxt is None or _twist_diff(alpha[nxt], alpha[b]) > hm.AXES_MOVED_RAD:
+            k += 1  # unconfirmed: one odd block
+            continue
+        new = circ_mean([b, nxt])
+        # the windows from the part's last block to block b (inclusive): where the twist changed
+        w0 = int(np.flatnonzero(block == part[-1])[0])
+        w1 = int(np.flatnonzero(block == b)[-1]) + 1
+        a_old, a_new = nearest_bin(ref), nearest_bin(new)
+        before = np.concatenate([[0.0], np.cumsum(wcost[w0:w1, a_old])])
+        after = np.concatenate([np.cumsum(wcost[w0:w1, a_new][::-1])[::-1], [0.0]])
+        s = w0 + int(np.argmin(before + after))
+        if 0 < s < len(wcost):
+            moves.append((s, _twist_diff(new, ref)))
+        part = [b, nxt]
+        k += 2
+    return moves
+
+
+def slide_splits(t, q_u, q_f, gyr_u, gyr_f) -> list[tuple[float, float]]:
+    """Where a band slid round the arm: ``[(time s, angle rad), ...]`` (checked arrays).
+
+    The flexion axis' twist in the upper band's frame per :data:`SLIDE_BLOCK_S` block
+    (:func:`block_twists`, from :func:`_window_forms`): identified blocks in order, a block further
+    than :data:`heading_model.AXES_MOVED_RAD` from the current part's twist (circular mean of its
+    blocks) starts a new part when the next identified block confirms it (one odd block is ignored),
+    split at the window boundary between them that best separates the old twist from the new. Not
+    seen: a slide of the forearm band about its own axis (the pronation axis is that axis), and one
+    while the twist is not identified (an upper arm hanging still: the band's turn is then a heading
+    step, and splitting there does not help, since each part's twist is as unknown).
+    """
+    t_win, syy, szz, syz = _window_forms(t, q_u, q_f, gyr_u, gyr_f)
+    if len(t_win) < 2:
+        return []
+    wcost = _form_cost(syy, szz, syz, _twist_grid(), np.linspace(-np.pi, np.pi, DELTA_BINS, endpoint=False))
+    wcost = wcost.min(axis=2)
+    block, alpha, gap = block_twists(t_win, wcost)
+    return [(float(t_win[w]), ang) for w, ang in _twist_moves(block, alpha, gap, wcost)]
+
+
 def estimate_elbow_axes_2dof(
     t: ArrayLike,
     q_world_from_upper: ArrayLike,
@@ -389,9 +530,37 @@ def correct_heading_elbow_offline(
     motion (on a bounded, informative subsample, :func:`estimate_elbow_axes_2dof`). The heading is then
     smoothed on the samples decimated to :data:`SMOOTH_RATE_HZ` and its piecewise-linear knots are
     evaluated at every sample; ``weight`` of a sample is that of the last smoothed sample before it.
+    With ``axes`` None and at least two :data:`SLIDE_BLOCK_S` blocks, a band that slid round the arm
+    (:func:`slide_splits`) splits the recording into parts corrected on their own (``axes_moves``).
     Cost: a few vectorised passes over the N samples plus work bounded per knot.
     """
     t, q_u, q_f, gyr_u, gyr_f = _inputs(t, q_world_from_upper, q_world_from_forearm, gyr_upper, gyr_forearm)
+    if axes is None and t[-1] - t[0] >= 2 * SLIDE_BLOCK_S:
+        splits = slide_splits(t, q_u, q_f, gyr_u, gyr_f)
+        if splits:
+            return _correct_in_parts(t, q_u, q_f, gyr_u, gyr_f, splits)
+    return _correct_offline(t, q_u, q_f, gyr_u, gyr_f, axes)
+
+
+def _correct_in_parts(t, q_u, q_f, gyr_u, gyr_f, splits: list[tuple[float, float]]) -> ElbowHeadingCorrection:
+    """:func:`_correct_offline` on each part between ``splits`` (time s, move rad), joined."""
+    cuts = [0, *(int(np.searchsorted(t, ts)) for ts, _ in splits), len(t)]
+    parts = [
+        _correct_offline(t[a:b], q_u[a:b], q_f[a:b], gyr_u[a:b], gyr_f[a:b], None)
+        for a, b in itertools.pairwise(cuts)
+    ]
+    longest = int(np.argmax(np.diff(cuts)))
+    return ElbowHeadingCorrection(
+        np.concatenate([p.q_world_from_forearm for p in parts]),
+        np.concatenate([p.delta_rad for p in parts]),
+        parts[longest].axes,
+        np.concatenate([p.weight for p in parts]),
+        [(float(ts - t[0]), float(np.rad2deg(ang))) for ts, ang in splits],
+    )
+
+
+def _correct_offline(t, q_u, q_f, gyr_u, gyr_f, axes: Elbow2DofAxes | None) -> ElbowHeadingCorrection:
+    """One set of axes for the whole of ``t`` (checked arrays)."""
     if axes is None:
         axes = _estimate_axes(t, q_u, q_f, gyr_u, gyr_f)
     idx = np.arange(0, len(t), _stride(t, SMOOTH_RATE_HZ))

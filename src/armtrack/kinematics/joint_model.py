@@ -33,7 +33,7 @@ deg); ``--joint hinge`` is the model for them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -53,7 +53,8 @@ class ElbowOrHingeCorrection:
     ``model`` is ``"elbow"`` (2-DoF) or ``"hinge"``; ``elbow_axes`` the 2-DoF axes (identified or not,
     for the calibration, which uses them only when identified); ``hinge_axes`` the hinge axes when the
     hinge was tried (else None); ``note`` says what was done and why (empty when the 2-DoF axes were
-    identified).
+    identified); ``axes_moves`` where the 2-DoF correction found the flexion axis moved (a band slid),
+    ``(s since the first sample, deg)``, when the 2-DoF result is kept.
     """
 
     q_world_from_forearm: FloatArray
@@ -62,6 +63,7 @@ class ElbowOrHingeCorrection:
     elbow_axes: Elbow2DofAxes
     hinge_axes: HingeAxes | None
     note: str
+    axes_moves: list[tuple[float, float]] = field(default_factory=list)
 
 
 def correct_heading_elbow_or_hinge(
@@ -79,7 +81,7 @@ def correct_heading_elbow_or_hinge(
     )
     if elbow.axes.excited:
         return ElbowOrHingeCorrection(
-            elbow.q_world_from_forearm, elbow.delta_rad, "elbow", elbow.axes, None, ""
+            elbow.q_world_from_forearm, elbow.delta_rad, "elbow", elbow.axes, None, "", elbow.axes_moves
         )
     hinge = correct_heading_offline(
         t,
@@ -111,7 +113,9 @@ def correct_heading_elbow_or_hinge(
             hinge.q_world_from_forearm, hinge.delta_rad, "hinge", elbow.axes, ha, note
         )
     note = f"elbow axes: {elbow.axes.message}; 2-DoF result kept ({figures})"
-    return ElbowOrHingeCorrection(elbow.q_world_from_forearm, elbow.delta_rad, "elbow", elbow.axes, ha, note)
+    return ElbowOrHingeCorrection(
+        elbow.q_world_from_forearm, elbow.delta_rad, "elbow", elbow.axes, ha, note, elbow.axes_moves
+    )
 
 
 def unexplained_rate_rms(

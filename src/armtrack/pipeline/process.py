@@ -211,6 +211,7 @@ def _correct_heading(
         result = correct_heading_elbow_or_hinge(rec.t, *args)
         if result.note:
             notes.append(result.note)
+        notes.extend(axes_moved_offline_note(t_s, deg) for t_s, deg in result.axes_moves)
         return result.q_world_from_forearm, result.elbow_axes, result.model
     hinge = correct_heading_offline(rec.t, *args, dof=1)
     if not hinge.axes.excited:
@@ -224,6 +225,16 @@ def axes_moved_note(time_s: float, angle_deg: float) -> str:
         f"online heading correction: the joint's axes moved by {angle_deg:.0f} deg in the bands' frames"
         f" {time_s:.0f} s after the first sample: a band slid on the limb or was put back (the correction"
         " follows it; a calibration made before then no longer holds: recalibrate)"
+    )
+
+
+def axes_moved_offline_note(time_s: float, angle_deg: float) -> str:
+    """What the user should know when the offline correction found the elbow's axes moved (a band slid)."""
+    return (
+        f"heading correction: the elbow's flexion axis moved by {angle_deg:.0f} deg in the upper band's frame"
+        f" {time_s:.0f} s after the first sample: a band slid on the limb or was put back; the parts before"
+        " and after were corrected with their own axes (the segment calibration is that of the longest"
+        " part: the angles of the others are offset by the move; recalibrate, or split the recording there)"
     )
 
 
