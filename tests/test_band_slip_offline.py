@@ -20,16 +20,14 @@ from armtrack.kinematics import heading_model as hm
 from armtrack.pipeline.process import process_recording
 from armtrack.sources.simulator import SimConfig, simulate
 
-SLIDE_AT_S = 120.0
 
-
-def _config(upper_deg: float, forearm_deg: float) -> SimConfig:
+def _config(upper_deg: float, forearm_deg: float, at_s: float) -> SimConfig:
     base = SimConfig()
     return SimConfig(
         rate_hz=base.rate_hz,
         geometry=base.geometry,
-        upper_sensor=base.upper_sensor.with_(slip_deg=upper_deg, slip_at_s=SLIDE_AT_S),
-        forearm_sensor=base.forearm_sensor.with_(slip_deg=forearm_deg, slip_at_s=SLIDE_AT_S),
+        upper_sensor=base.upper_sensor.with_(slip_deg=upper_deg, slip_at_s=at_s),
+        forearm_sensor=base.forearm_sensor.with_(slip_deg=forearm_deg, slip_at_s=at_s),
     )
 
 
@@ -42,17 +40,20 @@ def _run(motion: str, seed: int, config: SimConfig, seconds: float = 300.0):
     return res, err, res.columns["t"]
 
 
-@pytest.mark.parametrize(("motion", "seed"), [("random", 0), ("drinking", 5)])
-def test_offline_correction_splits_at_a_slide_and_says_so(motion, seed, monkeypatch):
-    cfg = _config(25.0, -20.0)
+@pytest.mark.parametrize(
+    ("motion", "seed", "at_s"),
+    [("random", 0, 120.0), ("drinking", 5, 150.0), ("random", 1, 200.0)],  # late: 100 s before the end
+)
+def test_offline_correction_splits_at_a_slide_and_says_so(motion, seed, at_s, monkeypatch):
+    cfg = _config(25.0, -20.0, at_s)
     res, err, t = _run(motion, seed, cfg)
     moved = [n for n in res.notes if "flexion axis moved" in n]
     assert len(moved) == 1, res.notes
     found = re.search(r"moved by (\d+) deg .* (\d+) s after", moved[0])
     assert found, moved[0]
     deg, at = float(found[1]), float(found[2])
-    assert 17 <= deg <= 33 and SLIDE_AT_S - 15 <= at <= SLIDE_AT_S + 20
-    away = (np.abs(t - SLIDE_AT_S - 1.0) > 20.0) & (t > 10.0)
+    assert 17 <= deg <= 33 and at_s - 15 <= at <= at_s + 20
+    away = (np.abs(t - at_s - 1.0) > 20.0) & (t > 10.0)
     assert np.mean(err[away]) < 1.0
     # one set of axes for the whole recording (the correction before the split) is clearly worse
     monkeypatch.setattr(E, "slide_splits", lambda *a, **k: [])
@@ -104,6 +105,21 @@ def test_twist_moves_need_a_confirming_block_and_identified_blocks():
     assert E._twist_moves(*odd[:3], odd[3]) == []  # one odd block
     weak = _blocks([a, a, b, b, b], [40.0, 40.0, 1.0, 1.0, 1.0])
     assert E._twist_moves(*weak[:3], weak[3]) == []  # the later blocks do not identify a twist
+    # an odd block, then blocks near the old twist again: no move (not the small step after it)
+    back = _blocks(np.deg2rad([90.0, 90.0, 101.5, 93.0, 93.0, 93.0]), [40.0] * 6)
+    assert E._twist_moves(*back[:3], back[3]) == []
+    # the first block is the odd one: nothing splits from it
+    first = _blocks(np.deg2rad([102.0, 90.0, 90.0, 90.0, 90.0]), [40.0] * 5)
+    assert E._twist_moves(*first[:3], first[3]) == []
+
+
+def test_a_slide_inside_a_block_is_confirmed_by_the_next_one():
+    """The block holding the slide has a twist between the two; the next block confirms the move."""
+    blocks = _blocks(np.deg2rad([90.0, 90.0, 90.0, 79.0, 64.8]), [40.0] * 5)
+    moves = E._twist_moves(*blocks[:3], blocks[3])
+    assert len(moves) == 1
+    w, ang = moves[0]
+    assert 2 * 12 <= w <= 4 * 12 and abs(np.rad2deg(ang) - 25.2) < 1.5
 
 
 @settings(max_examples=50, deadline=None)

@@ -78,7 +78,8 @@ def at_50_hz(tr: data.PairTrial) -> data.PairTrial:
         forearm=data.Imu(*(data._interp_rows(tr.t, x, t) for x in (tr.forearm.acc, tr.forearm.gyr))),
         q_true_upper=slerp_series(tr.t[ok], tr.q_true_upper[ok], t),
         q_true_forearm=slerp_series(tr.t[ok], tr.q_true_forearm[ok], t),
-        valid=np.ones(len(t), dtype=bool),
+        # a resampled truth is valid where both its neighbours were
+        valid=np.interp(t, tr.t, tr.valid.astype(float)) > 1.0 - 1e-9,
     )
 
 

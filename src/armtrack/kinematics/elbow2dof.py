@@ -103,6 +103,8 @@ DELTA_PRIOR_STD_RAD = np.pi / math.sqrt(3.0)
 #: Offline, blocks (s) whose flexion-axis twist is searched on their own to find a band that slid
 #: round the arm (as the online re-fit window: a minute of natural motion identifies the twist).
 SLIDE_BLOCK_S = 60.0
+#: Offline, the shortest part (s) a recording is split into at a slide (enough motion to fit its axes).
+MIN_PART_S = 30.0
 
 ONLINE_SCHEDULE_S = (1.5, 3.0, 6.0, 12.0, 24.0, 48.0, 96.0)
 #: After the schedule, seconds of motion between re-fits (one costs ~20 ms on the window).
@@ -140,7 +142,7 @@ class ElbowHeadingCorrection:
     ``axes`` used, ``weight`` (N,) robust weight of each sample's constraints (0 rejected .. 1 trusted).
     ``axes_moves``: where the flexion axis moved in the upper band's frame (a band slid round the arm),
     ``(s since the first sample, deg)``; the recording was then corrected in parts, each with its own
-    axes, and ``axes`` are those of the longest part.
+    axes, and ``axes`` are those of the longest part whose axes are identified (else the longest).
     """
 
     q_world_from_forearm: FloatArray
@@ -417,7 +419,15 @@ def _twist_diff(a: float, b: float) -> float:
 
 
 def _twist_moves(block, alpha, gap, wcost) -> list[tuple[int, float]]:
-    """Twist changes between identified blocks: ``[(window index of the split, angle rad)]``."""
+    """Twist changes between identified blocks: ``[(window index of the split, angle rad)]``.
+
+    A block further than :data:`heading_model.AXES_MOVED_RAD` from the current part's twist is a move
+    when the next identified block is too (else it is one odd block, ignored); the new part's twist is
+    that of both, or of the next alone when the first lies between (the slide happened inside it).
+    The first part needs two identified blocks before anything can split from it (its first block
+    could be the odd one). The split is the window boundary, from the part's last block to the end
+    of the new part's first, that best separates the old twist from the new.
+    """
     ident = [b for b in range(len(alpha)) if gap[b] >= MIN_ALPHA_GAP]
     agrid = _twist_grid()
 
@@ -427,32 +437,41 @@ def _twist_moves(block, alpha, gap, wcost) -> list[tuple[int, float]]:
     def nearest_bin(a: float) -> int:
         return int(np.argmin([_twist_diff(a, g) for g in agrid]))
 
+    def far(b: int, ref: float) -> bool:
+        return _twist_diff(alpha[b], ref) > hm.AXES_MOVED_RAD
+
     moves: list[tuple[int, float]] = []
     part = ident[:1]
+    first_part = True
     k = 1
     while k < len(ident):
         ref = circ_mean(part)
         b = ident[k]
-        if _twist_diff(alpha[b], ref) <= hm.AXES_MOVED_RAD:
+        if not far(b, ref):
             part.append(b)
             k += 1
             continue
         nxt = ident[k + 1] if k + 1 < len(ident) else None
-        if nxt is None or _twist_diff(alpha[nxt], alpha[b]) > hm.AXES_MOVED_RAD:
-            k += 1  # unconfirmed: one odd block
+        if nxt is None or not far(nxt, ref):
+            k += 1  # one odd block (or the last one, which nothing confirms)
             continue
-        new = circ_mean([b, nxt])
-        # the windows from the part's last block to block b (inclusive): where the twist changed
+        if first_part and len(part) < 2:
+            part = [b]  # the first block was the odd one
+            k += 1
+            continue
+        new_blocks = [b, nxt] if not far(nxt, alpha[b]) else [nxt]
+        new = circ_mean(new_blocks)
         w0 = int(np.flatnonzero(block == part[-1])[0])
-        w1 = int(np.flatnonzero(block == b)[-1]) + 1
+        w1 = int(np.flatnonzero(block == new_blocks[0])[-1]) + 1
         a_old, a_new = nearest_bin(ref), nearest_bin(new)
         before = np.concatenate([[0.0], np.cumsum(wcost[w0:w1, a_old])])
         after = np.concatenate([np.cumsum(wcost[w0:w1, a_new][::-1])[::-1], [0.0]])
         s = w0 + int(np.argmin(before + after))
         if 0 < s < len(wcost):
             moves.append((s, _twist_diff(new, ref)))
-        part = [b, nxt]
-        k += 2
+        part = new_blocks
+        first_part = False
+        k = ident.index(new_blocks[-1]) + 1
     return moves
 
 
@@ -543,19 +562,41 @@ def correct_heading_elbow_offline(
 
 
 def _correct_in_parts(t, q_u, q_f, gyr_u, gyr_f, splits: list[tuple[float, float]]) -> ElbowHeadingCorrection:
-    """:func:`_correct_offline` on each part between ``splits`` (time s, move rad), joined."""
-    cuts = [0, *(int(np.searchsorted(t, ts)) for ts, _ in splits), len(t)]
+    """:func:`_correct_offline` on each part between ``splits`` (time s, move rad), joined.
+
+    A split closer than :data:`MIN_PART_S` to the start, the end or the split before it is dropped
+    (too little motion to fit a part's axes). The moves reported are the angles between consecutive
+    parts' fitted flexion axes; ``axes`` are those of the longest part whose axes are identified
+    (else of the longest part).
+    """
+    cuts = [0]
+    for ts, _ in splits:
+        c = int(np.searchsorted(t, ts))
+        if t[c] - t[cuts[-1]] >= MIN_PART_S and t[-1] - t[c] >= MIN_PART_S:
+            cuts.append(c)
+    cuts.append(len(t))
+    if len(cuts) == 2:
+        return _correct_offline(t, q_u, q_f, gyr_u, gyr_f, None)
     parts = [
         _correct_offline(t[a:b], q_u[a:b], q_f[a:b], gyr_u[a:b], gyr_f[a:b], None)
         for a, b in itertools.pairwise(cuts)
     ]
-    longest = int(np.argmax(np.diff(cuts)))
+    length = np.diff(cuts)
+    excited = [p.axes.excited for p in parts]
+    pick = int(np.argmax(np.where(excited, length, -1))) if any(excited) else int(np.argmax(length))
+    moves = [
+        (
+            float(t[c] - t[0]),
+            float(np.rad2deg(hm.axis_angle_signless(a.axes.flexion_upper, b.axes.flexion_upper))),
+        )
+        for c, (a, b) in zip(cuts[1:-1], itertools.pairwise(parts), strict=True)
+    ]
     return ElbowHeadingCorrection(
         np.concatenate([p.q_world_from_forearm for p in parts]),
         np.concatenate([p.delta_rad for p in parts]),
-        parts[longest].axes,
+        parts[pick].axes,
         np.concatenate([p.weight for p in parts]),
-        [(float(ts - t[0]), float(np.rad2deg(ang))) for ts, ang in splits],
+        moves,
     )
 
 

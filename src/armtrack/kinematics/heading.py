@@ -36,12 +36,13 @@ heading; the filter restarts at the smoother's last value and recent drift rate.
 it re-solves every :data:`ONLINE_REPEAT_S` of motion on the last :data:`ONLINE_WINDOW_S` only, so the
 axes follow a band that slid (a window that does not excite the axes changes nothing). Estimated axes are
 first used only once two successive fits agree within :data:`ONLINE_AXIS_CONSISTENCY_RAD` (an axis
-that still moves when more motion is added is not determined by the data yet). Once started, during
-the schedule a fit that does not agree with the one before it does not replace the axes in use (the
-heading is re-solved with those), nor does a fit whose corrected hinge leaves the two world axes
-further apart (median, :func:`hinge_misfit_rad`) than :data:`ONLINE_HINGE_MISFIT_RAD` and than the
-axes in use do: the gyroscope fit on a few seconds of soft-mounted motion has near-equal-cost minima
-far from the joint's axes.
+that still moves when more motion is added is not determined by the data yet). Once started, (1)
+during the schedule a fit that does not agree with the one before it does not replace the axes in use
+(the heading is re-solved with those): the gyroscope fit on a few seconds of soft-mounted motion has
+near-equal-cost minima far from the joint's axes; (2) at any re-solve, a fit whose corrected hinge
+leaves the two world axes further apart (median, :func:`hinge_misfit_rad`) than
+:data:`ONLINE_HINGE_MISFIT_RAD` is compared with the axes in use re-solved on the same data, and the
+pair that leaves them closer is kept (a slid band's new axes fit the new data better, so they win).
 A wrong early lock (poor first axes, an axis near vertical where the heading is unobservable) is so
 replaced within one schedule step. The re-solves cost O(history) at those instants only (the
 history is capped at the window once the schedule is done); every other sample is O(1). Before the
@@ -116,13 +117,13 @@ ONLINE_RESTART_STD_RAD = np.deg2rad(2.0)
 #: motion is added is not yet determined by the data, whatever its information figure says.
 ONLINE_AXIS_CONSISTENCY_RAD = 2 * hm.AXIS_NOISE_RAD
 
-#: Once started (1 DoF), a re-fit does not replace the axes in use when the median angle between the
-#: corrected world directions of its two axes exceeds this (rad) and the axes in use's own: ``HUBER_K``
-#: x the heading model's 3 deg axis noise, i.e. more than half the samples would be outliers of the
-#: hinge model. Measured on DIODEM pairs started 30 s late: fits 23-27 deg off the joint's axes leave
-#: 8-10 deg; fits within 10 deg leave 0.2-4 deg on every recording. Not a gate on the first start: a
-#: joint that is no hinge (an elbow with pronation on ``--joint hinge``) misfits with any axes, and a
-#: correction from them still beats none.
+#: Once started (1 DoF), a re-fit whose median angle between the corrected world directions of its two
+#: axes exceeds this (rad) is compared with the axes in use on the same data (the closer pair is kept):
+#: ``HUBER_K`` x the heading model's 3 deg axis noise, i.e. more than half the samples would be
+#: outliers of the hinge model. Measured on DIODEM pairs started 30 s late: fits 23-27 deg off the
+#: joint's axes leave 8-10 deg; fits within 10 deg leave 0.2-4 deg on every recording. Below it no
+#: second solve is paid. Not a gate on the first start: a joint that is no hinge (an elbow with
+#: pronation on ``--joint hinge``) misfits with any axes, and a correction from them beats none.
 ONLINE_HINGE_MISFIT_RAD = hm.HUBER_K * hm.AXIS_NOISE_RAD
 
 Axes = HingeAxes | ElbowAxes
@@ -419,7 +420,6 @@ class OnlineHeadingCorrector:
         self._next_axis = 0
         self._due_s = ONLINE_AXIS_SCHEDULE_S[0]  # seconds of motion at which the next re-solve is due
         self._prev_fit: Axes | None = None
-        self._axes_misfit = 0.0  # hinge_misfit_rad of the axes in use when they were last re-solved
         self._rest = hm.RestTracker()
         self._axes_watch = hm.AxesMoveWatch()
 
@@ -478,19 +478,20 @@ class OnlineHeadingCorrector:
         hc = correct_heading_offline(
             t, q_u, q_f, g_u, g_f, a_u, a_f, axes=axes, dof=self.dof, refine_axes=refine
         )
-        misfit = hinge_misfit_rad(q_u, hc) if refine else 0.0
         if (
-            self.initialized
+            refine
+            and self.initialized
             and self.axes is not None
             and axes is not self.axes
-            and misfit > max(ONLINE_HINGE_MISFIT_RAD, self._axes_misfit)
+            and (misfit := hinge_misfit_rad(q_u, hc)) > ONLINE_HINGE_MISFIT_RAD
         ):
-            # the new fit explains the orientations worse than the axes in use: keep those
-            hc = correct_heading_offline(
+            # the new fit leaves the hinge's two world axes far apart: keep the axes in use if they,
+            # re-solved on the same data, leave them closer
+            hc_in_use = correct_heading_offline(
                 t, q_u, q_f, g_u, g_f, a_u, a_f, axes=self.axes, dof=self.dof, refine_axes=True
             )
-            misfit = hinge_misfit_rad(q_u, hc)
-        self._axes_misfit = misfit
+            if hinge_misfit_rad(q_u, hc_in_use) < misfit:
+                hc = hc_in_use
         self.axes = hc.axes
         self.carrying_cos = hc.carrying_cos
         if self._given_axes is None and self._next_axis >= len(ONLINE_AXIS_SCHEDULE_S):

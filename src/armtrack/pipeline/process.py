@@ -234,7 +234,8 @@ def axes_moved_offline_note(time_s: float, angle_deg: float) -> str:
         f"heading correction: the elbow's flexion axis moved by {angle_deg:.0f} deg in the upper band's frame"
         f" {time_s:.0f} s after the first sample: a band slid on the limb or was put back; the parts before"
         " and after were corrected with their own axes (the segment calibration is that of the longest"
-        " part: the angles of the others are offset by the move; recalibrate, or split the recording there)"
+        " part with identified axes: the angles of the others are offset by the move; recalibrate, or"
+        " split the recording there)"
     )
 
 
