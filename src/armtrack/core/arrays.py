@@ -19,8 +19,9 @@ def check_series(name: str, a: ArrayLike, n: int | None = None, width: int = 3) 
     if arr.ndim != 2 or arr.shape[1] != width or (n is not None and len(arr) != n):
         expected = f"({'N' if n is None else n}, {width})"
         raise ValueError(f"{name} must have shape {expected}, got {arr.shape}")
-    bad = ~np.isfinite(arr).all(axis=1)
-    if bad.any():
+    finite = np.isfinite(arr)
+    if not finite.all():  # one flat pass; the per-sample reduction (slow on short rows) only on failure
+        bad = ~finite.all(axis=1)
         raise ValueError(f"{name} has non-finite values at sample {int(np.argmax(bad))}")
     return arr
 
