@@ -131,3 +131,20 @@ def test_twist_difference_is_a_signless_axis_angle(a, b, k):
     ua = np.array([0.0, np.cos(a), np.sin(a)])
     ub = np.array([0.0, np.cos(b), np.sin(b)])
     assert abs(d - hm.axis_angle_signless(ua, ub)) < 1e-6
+
+
+def test_cli_simulates_a_slide_and_process_notes_it_offline(tmp_path):
+    """End to end through the CLI: the offline result's header says where the flexion axis moved."""
+    from armtrack.cli.main import main
+    from armtrack.core.recording_csv import read_table_csv
+
+    rec, out = tmp_path / "rec.csv", tmp_path / "out.csv"
+    args = ["simulate", "--seconds", "240", "--seed", "0", "--out", str(rec)]
+    assert main([*args, "--slip-upper-deg", "25", "--slip-at-s", "110"]) == 0
+    assert main(["process", str(rec), "--out", str(out), "--quiet"]) == 0
+    _, meta = read_table_csv(out)
+    notes = [v for k, v in meta.items() if k.startswith("note_")]
+    moved = [n for n in notes if "flexion axis moved" in n]
+    assert len(moved) == 1 and "corrected with their own axes" in moved[0], notes
+    found = re.search(r"moved by (\d+) deg .* (\d+) s after", moved[0])
+    assert found and 17 <= int(found[1]) <= 33 and 95 <= int(found[2]) <= 130, moved[0]
