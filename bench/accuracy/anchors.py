@@ -193,6 +193,19 @@ def armtrack_process_default(tr: PairTrial) -> tuple[np.ndarray, np.ndarray]:
     return q_u, r.q_world_from_forearm
 
 
+def armtrack_online_default(tr: PairTrial) -> tuple[np.ndarray, np.ndarray]:
+    """``armtrack process --online``'s default heading path: causal VQF -> the online 2-DoF elbow filter.
+
+    Unlike the offline default it has no hinge fallback: its axis priors assume Myo-like mounting
+    (each band's x along its segment), which these rigs' IMUs do not have.
+    """
+    from armtrack.kinematics.elbow2dof import OnlineElbowHeadingCorrector
+
+    q_u, q_f = vqf_pair(tr)
+    corr = OnlineElbowHeadingCorrector(tr.dt)
+    return q_u, corr.process(q_u, q_f, tr.upper.gyr, tr.forearm.gyr, tr.upper.acc, tr.forearm.acc, t=tr.t)
+
+
 def armtrack_offline_heading(tr: PairTrial) -> tuple[np.ndarray, np.ndarray]:
     return armtrack_offline(tr, project=False)
 

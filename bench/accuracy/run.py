@@ -49,6 +49,7 @@ PAIR_METHODS = (
     "armtrack_online",
     "armtrack_online_known_axes",
     "armtrack_process_default",
+    "armtrack_online_default",
 )
 
 
@@ -75,6 +76,7 @@ def score_pair(tr: data.PairTrial, method: str) -> float:
         "armtrack_online_heading": anchors.armtrack_online_heading,
         "armtrack_online_known_axes": anchors.armtrack_online_known_axes,
         "armtrack_process_default": anchors.armtrack_process_default,
+        "armtrack_online_default": anchors.armtrack_online_default,
     }[method]
     q_u, q_f = fn(tr)
     if method == "report" and tr.metric == "relative":

@@ -18,7 +18,8 @@ For each variant: the best anchor (VQF, VQF + 1D corr., RING when installed), ar
 online (the hinge path, ``dof=1``, as in ``bench.accuracy``), and whether the issue's targets hold
 (offline <= 0.8 x, online <= 1 x the best anchor). Same metric as the main table (after 5 s of the
 variant). ``armtrack_process_default`` (the default ``armtrack process`` path: the 2-DoF elbow model,
-the hinge where the data say hinge) is printed beside them, outside the verdicts.
+the hinge where the data say hinge) and ``armtrack_online_default`` (``process --online``'s: the
+online 2-DoF elbow filter, no hinge fallback) are printed beside them, outside the verdicts.
 """
 
 from __future__ import annotations
@@ -34,7 +35,15 @@ from bench.accuracy.run import score_pair
 from armtrack.core.quat import slerp_series
 
 T0_S = (15.0, 30.0)
-METHODS = ("vqf", "vqf_1d_corr", "ring", "armtrack_offline", "armtrack_online", "armtrack_process_default")
+METHODS = (
+    "vqf",
+    "vqf_1d_corr",
+    "ring",
+    "armtrack_offline",
+    "armtrack_online",
+    "armtrack_process_default",
+    "armtrack_online_default",
+)
 ANCHORS = ("vqf", "vqf_1d_corr", "ring")
 MIN_LEFT_S = 20.0
 
