@@ -230,3 +230,48 @@ def test_online_sample_coefficients_equal_the_model(j1, j2, r_u, r_f, g_u, g_f, 
     wv = em.world_vectors(q_u[None], q_f[None], g_u[None], g_f[None], j1, j2)
     np.testing.assert_allclose(np.array(coef), em.coefficients(*wv, c)[0], atol=1e-12)
     np.testing.assert_allclose(sig, em.sigmas(g_u[None], g_f[None])[0], atol=1e-12)
+
+
+def _fake_fit(new_quality: float, kept_quality: float, calls: list):
+    """A stand-in for ``elbow2dof._fit``: the first fit identifies axes ``A``; later free fits do not
+    identify theirs (``B``) and explain ``new_quality``; a fit with axes given explains ``kept_quality``."""
+    from armtrack.kinematics.elbow2dof import Elbow2DofAxes
+
+    ex, ey = np.eye(3)[0], np.eye(3)[1]
+    a = Elbow2DofAxes(ey, ex, 0.0, 0.6, True, "ok", 15.0)
+
+    def fit(t, q_u, q_f, gyr_u, gyr_f, dt, axes):
+        calls.append(axes)
+        n = len(t)
+        if axes is not None:
+            out = Elbow2DofAxes(
+                axes.flexion_upper, axes.pronation_forearm, 0.0, kept_quality, True, "ok", 15.0
+            )
+        elif len(calls) == 1:
+            out = a
+        else:
+            out = Elbow2DofAxes(np.array([0.0, 0.6, 0.8]), ex, 0.0, new_quality, False, "not identified", 1.0)
+        return out, np.zeros(n), np.ones(n), (t, np.zeros(n))
+
+    return fit
+
+
+@pytest.mark.parametrize(("new_q", "kept_q", "keeps"), [(0.98, 0.62, False), (0.90, 0.88, True)])
+def test_online_window_that_does_not_identify_axes_keeps_them_unless_they_misfit(
+    monkeypatch, new_q, kept_q, keeps
+):
+    """A re-fit whose window does not identify the axes keeps the ones in use (a rest, no forearm
+    rotation) unless those leave far more of the window's relative rate unexplained (squared
+    unexplained ratio > KEEP_UNEXPLAINED_RATIO): then the data contradict them."""
+    from armtrack.kinematics import elbow2dof as E
+
+    calls: list = []
+    monkeypatch.setattr(E, "_fit", _fake_fit(new_q, kept_q, calls))
+    corr = E.OnlineElbowHeadingCorrector(0.02)
+    n = 500  # 10 s of motion at 50 Hz: fits at 1.5, 3 and 6 s
+    q = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+    w = np.tile([0.0, 0.0, 1.0], (n, 1))
+    corr.process(q, q, w, w)
+    assert len(calls) >= 3
+    assert bool(corr.axes.excited) == keeps
+    assert (abs(corr.axes.flexion_upper[1]) == 1.0) == keeps

@@ -107,6 +107,10 @@ SLIDE_BLOCK_S = 60.0
 MIN_PART_S = 30.0
 
 ONLINE_SCHEDULE_S = (1.5, 3.0, 6.0, 12.0, 24.0, 48.0, 96.0)
+#: Online, a re-fit whose window does not identify the axes keeps the ones in use unless their
+#: unexplained relative rate (``1 - quality``) is, squared, more than this times the re-fit's: the
+#: variance ratio by which :mod:`joint_model` prefers one joint model to another.
+KEEP_UNEXPLAINED_RATIO = 2.0
 #: After the schedule, seconds of motion between re-fits (one costs ~20 ms on the window).
 ONLINE_REPEAT_S = 15.0
 #: Seconds of the most recent samples (at :data:`FIT_RATE_HZ`) a re-fit sees: a minute of natural
@@ -734,8 +738,11 @@ class OnlineElbowHeadingCorrector:
         dt_fit = float(np.median(np.diff(t)))
         axes, delta, _, _ = _fit(t, *cols, dt_fit, self._given_axes)
         if self._given_axes is None and self.axes is not None and self.axes.excited and not axes.excited:
-            # this window did not identify the axes (a long rest, no forearm rotation): keep ours
-            axes, delta, _, _ = _fit(t, *cols, dt_fit, self.axes)
+            # this window did not identify the axes (a long rest, no forearm rotation): keep ours,
+            # unless they leave far more of its relative rate unexplained than its own fit does
+            kept = _fit(t, *cols, dt_fit, self.axes)
+            if (1.0 - kept[0].quality) ** 2 <= KEEP_UNEXPLAINED_RATIO * (1.0 - axes.quality) ** 2:
+                axes, delta = kept[0], kept[1]
         if self._given_axes is None:
             self.axes = axes
             if axes.excited and self._next >= len(ONLINE_SCHEDULE_S):  # settled: watch for a band move
