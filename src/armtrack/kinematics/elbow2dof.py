@@ -40,7 +40,9 @@ last :data:`ONLINE_WINDOW_S` (60 s, 1500 samples; one re-estimate takes ~20 ms),
 sample is O(1) amortised, and so the axes follow a band that slides round the arm during a long
 session (within about half a window of motion: the robust fit sides with the majority of the
 window). A re-fit whose window did not identify the axes (a long rest, motion that never turns the
-forearm) keeps the axes it has. Until the first estimate the output is uncorrected.
+forearm) keeps the axes it has, unless they leave far more of the window's relative rate unexplained
+than the re-fit does (:data:`KEEP_UNEXPLAINED_RATIO`: then the data contradict them). Until the first
+estimate the output is uncorrected.
 """
 
 from __future__ import annotations
