@@ -215,19 +215,28 @@ def _grid_delta_path(t, coef, sig, inflation) -> FloatArray:
     return _path_to_samples(t, centres, grid[path[0]])
 
 
+def _twist_coefficients(q_u, q_f, gyr_u, gyr_f) -> tuple[FloatArray, FloatArray]:
+    """Gyro-residual coefficients ``[A, B, C]`` (N, 3) of the flexion axis along the upper band's y and z
+    (pronation axis the forearm band's x): twist ``alpha`` gives ``cos alpha c_y + sin alpha c_z``."""
+    ex, ey, ez = np.eye(3)
+    q, w_u, p = qrotate(q_f, ex), qrotate(q_u, gyr_u), qrotate(q_f, gyr_f)
+    cy = em.coefficients(qrotate(q_u, ey), q, w_u, p, 0.0)[:, 0]
+    cz = em.coefficients(qrotate(q_u, ez), q, w_u, p, 0.0)[:, 0]
+    return cy, cz
+
+
+def _twist_grid() -> FloatArray:
+    return np.linspace(0.0, np.pi, ALPHA_BINS, endpoint=False)
+
+
 def _twist_search(t, q_u, q_f, gyr_u, gyr_f, sig, inflation):
     """Global grid over the flexion axis' twist ``alpha`` and the heading per window (gyro residual).
 
     Returns ``(alpha (rad), delta per sample, chi-square gap to twists >= 20 deg away)``.
     """
-    ex, ey, ez = np.eye(3)
-    q = qrotate(q_f, ex)
-    w_u = qrotate(q_u, gyr_u)
-    p = qrotate(q_f, gyr_f)
-    cy = em.coefficients(qrotate(q_u, ey), q, w_u, p, 0.0)[:, 0]
-    cz = em.coefficients(qrotate(q_u, ez), q, w_u, p, 0.0)[:, 0]
+    cy, cz = _twist_coefficients(q_u, q_f, gyr_u, gyr_f)
     dgrid = np.linspace(-np.pi, np.pi, DELTA_BINS, endpoint=False)
-    agrid = np.linspace(0.0, np.pi, ALPHA_BINS, endpoint=False)
+    agrid = _twist_grid()
     cd, sd = np.cos(dgrid), np.sin(dgrid)
     inv = 1.0 / sig[:, 0:1]
     # normalised residuals (N, D) of the y and z twists; float32: a grid start, refined in float64
@@ -370,10 +379,8 @@ def _window_forms(t, q_u, q_f, gyr_u, gyr_f):
     dt = float(np.median(np.diff(t)))
     scale = 1.0 / math.sqrt(max(hm.CORRELATION_TIME_S / dt, 1.0))
     inv = scale / em.sigmas(gyr_u, gyr_f)[:, 0:1]
-    ex, ey, ez = np.eye(3)
-    q, w_u, p = qrotate(q_f, ex), qrotate(q_u, gyr_u), qrotate(q_f, gyr_f)
-    cy = em.coefficients(qrotate(q_u, ey), q, w_u, p, 0.0)[:, 0] * inv
-    cz = em.coefficients(qrotate(q_u, ez), q, w_u, p, 0.0)[:, 0] * inv
+    cy, cz = _twist_coefficients(q_u, q_f, gyr_u, gyr_f)
+    cy, cz = cy * inv, cz * inv
     _, bounds = _windows(t)
     win = bounds[:-1]
     syy = np.add.reduceat(cy[:, :, None] * cy[:, None, :], win, axis=0)
@@ -389,10 +396,6 @@ def _form_cost(syy, szz, syz, alpha: FloatArray, delta: FloatArray) -> FloatArra
     u = np.stack([np.cos(delta), np.sin(delta), np.ones_like(delta)], axis=1)
     uu = (u[:, :, None] * u[:, None, :]).reshape(len(delta), 9)
     return m.reshape(len(m), len(alpha), 9) @ uu.T
-
-
-def _twist_grid() -> FloatArray:
-    return np.linspace(0.0, np.pi, ALPHA_BINS, endpoint=False)
 
 
 def block_twists(t_win: FloatArray, wcost: FloatArray) -> tuple[NDArray[np.intp], FloatArray, FloatArray]:
@@ -563,12 +566,12 @@ def correct_heading_elbow_offline(
     if axes is None and t[-1] - t[0] >= 2 * SLIDE_BLOCK_S:
         splits = slide_splits(t, q_u, q_f, gyr_u, gyr_f)
         if splits:
-            return _correct_in_parts(t, q_u, q_f, gyr_u, gyr_f, splits)
+            return _correct_in_parts(t, q_u, q_f, gyr_u, gyr_f, [ts for ts, _ in splits])
     return _correct_offline(t, q_u, q_f, gyr_u, gyr_f, axes)
 
 
-def _correct_in_parts(t, q_u, q_f, gyr_u, gyr_f, splits: list[tuple[float, float]]) -> ElbowHeadingCorrection:
-    """:func:`_correct_offline` on each part between ``splits`` (time s, move rad), joined.
+def _correct_in_parts(t, q_u, q_f, gyr_u, gyr_f, split_s: list[float]) -> ElbowHeadingCorrection:
+    """:func:`_correct_offline` on each part between the ``split_s`` times (s), joined.
 
     A split closer than :data:`MIN_PART_S` to the start, the end or the split before it is dropped
     (too little motion to fit a part's axes). The moves reported are the angles between consecutive
@@ -576,7 +579,7 @@ def _correct_in_parts(t, q_u, q_f, gyr_u, gyr_f, splits: list[tuple[float, float
     (else of the longest part).
     """
     cuts = [0]
-    for ts, _ in splits:
+    for ts in split_s:
         c = int(np.searchsorted(t, ts))
         if t[c] - t[cuts[-1]] >= MIN_PART_S and t[-1] - t[c] >= MIN_PART_S:
             cuts.append(c)
