@@ -194,16 +194,16 @@ def armtrack_process_default(tr: PairTrial) -> tuple[np.ndarray, np.ndarray]:
 
 
 def armtrack_online_default(tr: PairTrial) -> tuple[np.ndarray, np.ndarray]:
-    """``armtrack process --online``'s default heading path: causal VQF -> the online 2-DoF elbow filter.
-
-    Unlike the offline default it has no hinge fallback: its axis priors assume Myo-like mounting
-    (each band's x along its segment), which these rigs' IMUs do not have.
-    """
-    from armtrack.kinematics.elbow2dof import OnlineElbowHeadingCorrector
+    """``armtrack process --online``'s default heading path: causal VQF -> the online elbow-or-hinge
+    choice (:class:`OnlineElbowOrHingeCorrector`: the 2-DoF elbow filter, or the hinge filter where the
+    last minute of motion is a hinge), no projection."""
+    from armtrack.kinematics.joint_model import OnlineElbowOrHingeCorrector
 
     q_u, q_f = vqf_pair(tr)
-    corr = OnlineElbowHeadingCorrector(tr.dt)
-    return q_u, corr.process(q_u, q_f, tr.upper.gyr, tr.forearm.gyr, tr.upper.acc, tr.forearm.acc, t=tr.t)
+    corr = OnlineElbowOrHingeCorrector(tr.dt)
+    q_c = corr.process(q_u, q_f, tr.upper.gyr, tr.forearm.gyr, tr.upper.acc, tr.forearm.acc, t=tr.t)
+    tr.meta["online_default_models"] = {k: round(v, 1) for k, v in corr.model_s.items()}
+    return q_u, q_c
 
 
 def armtrack_offline_heading(tr: PairTrial) -> tuple[np.ndarray, np.ndarray]:

@@ -33,15 +33,23 @@ deg); ``--joint hinge`` is the model for them.
 
 from __future__ import annotations
 
+import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from armtrack.core.quat import qconj, qmult, qrotate
+from armtrack.core.arrays import check_series
+from armtrack.core.quat import qconj, qmult, qrotate, turn_heading
+from armtrack.kinematics import heading_model as hm
 from armtrack.kinematics.axis import MOVING_RATE_RAD_S, HingeAxes
-from armtrack.kinematics.elbow2dof import Elbow2DofAxes, correct_heading_elbow_offline
-from armtrack.kinematics.heading import correct_heading_offline
+from armtrack.kinematics.elbow2dof import (
+    Elbow2DofAxes,
+    OnlineElbowHeadingCorrector,
+    correct_heading_elbow_offline,
+)
+from armtrack.kinematics.heading import OnlineHeadingCorrector, correct_heading_offline
 
 FloatArray = NDArray[np.float64]
 
@@ -149,3 +157,195 @@ def unexplained_rate_rms(
     n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-9)
     e = np.sum(w_rel * n, axis=1)
     return float(np.sqrt(np.mean(e[moving] ** 2)))
+
+
+# ------------------------------------------------------------------------------------------------ online
+
+#: The online choice looks at the last minute of motion (the online filters' re-fit window), kept at
+#: 25 Hz (the 2-DoF filter's fit rate), and is re-made at least every 5 s (the heading windows' length)
+#: and whenever either filter starts or re-fits its axes.
+CHOICE_WINDOW_S = 60.0
+CHOICE_RATE_HZ = 25.0
+CHOICE_EVERY_S = 5.0
+#: The hinge is taken when ``r_hinge^2 <= HINGE_RATIO * r_2dof^2`` (module docstring: two constrained
+#: components against one), the offline rule.
+HINGE_RATIO = 2.0
+
+
+class OnlineElbowOrHingeCorrector:
+    """Causal heading correction with the elbow model the motion so far identifies (``process --online``).
+
+    The causal twin of :func:`correct_heading_elbow_or_hinge`: the online 2-DoF elbow filter
+    (:class:`~armtrack.kinematics.elbow2dof.OnlineElbowHeadingCorrector`) and the online hinge filter
+    (:class:`~armtrack.kinematics.heading.OnlineHeadingCorrector`, ``dof=1``) both run on every sample;
+    the output is the forearm corrected by the one whose model explains the last
+    :data:`CHOICE_WINDOW_S` of motion: the unexplained relative rate of each (:func:`unexplained_rate_rms`
+    with that filter's axes and its own heading at each sample), the hinge when
+    ``r_hinge^2 <= HINGE_RATIO * r_2dof^2``, as offline. The choice is re-made every
+    :data:`CHOICE_EVERY_S` and whenever a filter starts or re-fits. With pronation the 2-DoF model
+    explains the motion far better (simulated Myo arm: the 2-DoF filter throughout); on a joint that
+    moves as a hinge, and where the 2-DoF filter's Myo-mounting priors do not hold, the hinge wins.
+
+    Online, unlike offline, the comparison is made even when the 2-DoF axes are identified: the
+    first fits of a short history can be confident and wrong (a real hinge with foam-mounted IMUs:
+    2-DoF alone 25.6 deg, this choice 7.8, the hinge filter alone 5.7). Before both filters have
+    started, the 2-DoF output is used only once its axes are identified (its unidentified first fits
+    can be far worse than no correction: 90-120 deg on two real hinges), else the hinge's, else the
+    forearm's own 6D heading.
+
+    Interface as the two filters: :meth:`update` (one sample) returns the corrected
+    ``q_world_from_forearm`` (4,), :meth:`process` does arrays; :attr:`delta_rad` (rad) is the heading
+    applied, :attr:`initialized` whether the output is corrected, :attr:`model` the filter in use
+    (``"elbow"``, ``"hinge"``, or None before either), :attr:`model_s` seconds of output per model,
+    :attr:`switches` ``(s since the first sample, model)`` each time the choice changed,
+    :attr:`axes_moves` the moves the filter in use reported.
+    """
+
+    def __init__(self, dt_s: float) -> None:
+        if not dt_s > 0:
+            raise ValueError(f"dt_s must be positive, got {dt_s}")
+        self.dt_s = float(dt_s)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget all state."""
+        self.elbow = OnlineElbowHeadingCorrector(self.dt_s)
+        self.hinge = OnlineHeadingCorrector(self.dt_s, dof=1)
+        self.model: str | None = None
+        self.delta_rad = 0.0
+        self.initialized = False
+        self.model_s = {"elbow": 0.0, "hinge": 0.0}
+        self.switches: list[tuple[float, str]] = []
+        self._moves_in_use: list[tuple[str, int]] = []  # (model, index in its filter's axes_moves)
+        self._choice: str = "elbow"  # the residual comparison's latest verdict
+        self._clock = hm.StartClock()
+        self._stride = max(1, round(1.0 / (CHOICE_RATE_HZ * self.dt_s)))
+        self._count = 0
+        self._buf: deque[tuple[FloatArray, FloatArray, FloatArray, FloatArray, float, float]] = deque(
+            maxlen=max(10, round(CHOICE_WINDOW_S * CHOICE_RATE_HZ))
+        )
+        self._next_s = CHOICE_EVERY_S
+        self._events: tuple[object, ...] = ()
+        self._moves_seen = {"elbow": 0, "hinge": 0}
+
+    @property
+    def started_at_s(self) -> float | None:
+        """Time (s since the first sample) at which the output was first corrected; None while not."""
+        return self._clock.started_at_s
+
+    @property
+    def axes_moves(self) -> list[tuple[float, float]]:
+        """The axes moves (a band slid) that the filter in use reported, ``(s since the first sample,
+        deg)``, as that filter has them now (a move still in progress grows in place)."""
+        filters = {"elbow": self.elbow, "hinge": self.hinge}
+        return [filters[m].axes_moves[i] for m, i in self._moves_in_use]
+
+    def update(
+        self,
+        q_world_from_upper: ArrayLike,
+        q_world_from_forearm: ArrayLike,
+        gyr_upper: ArrayLike,
+        gyr_forearm: ArrayLike,
+        acc_upper: ArrayLike | None = None,
+        acc_forearm: ArrayLike | None = None,
+        dt_s: float | None = None,
+    ) -> FloatArray:
+        """One sample in (``q_world_from_*`` (4,), rad/s, m/s^2), the corrected ``q_world_from_forearm``
+        (4,) out."""
+        dt = self.dt_s if dt_s is None else float(dt_s)
+        q_u = np.asarray(q_world_from_upper, dtype=float)
+        q_f = np.asarray(q_world_from_forearm, dtype=float)
+        g_u = np.asarray(gyr_upper, dtype=float)
+        g_f = np.asarray(gyr_forearm, dtype=float)
+        self._clock.tick(dt)
+        self.elbow.update(q_u, q_f, g_u, g_f, acc_upper, acc_forearm, dt)
+        self.hinge.update(q_u, q_f, g_u, g_f, acc_upper, acc_forearm, dt)
+        if self._count % self._stride == 0:
+            self._buf.append((q_u, q_f, g_u, g_f, self.elbow.delta_rad, self.hinge.delta_rad))
+        self._count += 1
+        now = self._clock.elapsed_s or 0.0
+        events = (self.elbow.initialized, self.hinge.initialized, id(self.elbow.axes), id(self.hinge.axes))
+        if now >= self._next_s or events != self._events:
+            self._events = events
+            self._next_s = now + CHOICE_EVERY_S
+            self._choose()
+        model = self._model_in_use()
+        if model != self.model:
+            if model is not None:
+                self.switches.append((now, model))
+            self.model = model
+        self.initialized = model is not None
+        if model is None:
+            self.delta_rad = 0.0
+        else:
+            f = self.elbow if model == "elbow" else self.hinge
+            self.delta_rad = float(f.delta_rad)
+            self.model_s[model] += dt
+            self._moves_in_use.extend((model, i) for i in range(self._moves_seen[model], len(f.axes_moves)))
+        self._moves_seen = {"elbow": len(self.elbow.axes_moves), "hinge": len(self.hinge.axes_moves)}
+        self._clock.mark(self.initialized)
+        return turn_heading(q_f, self.delta_rad)
+
+    def _model_in_use(self) -> str | None:
+        elbow_on, hinge_on = self.elbow.initialized, self.hinge.initialized
+        if elbow_on and hinge_on:
+            return self._choice
+        if elbow_on:
+            return "elbow"
+        return "hinge" if hinge_on else None
+
+    def _choose(self) -> None:
+        """The residual comparison on the buffered minute (module docstring); sets ``_choice``."""
+        ea, ha = self.elbow.axes, self.hinge.axes
+        if not (self.elbow.initialized and self.hinge.initialized) or ea is None or ha is None:
+            return
+        assert isinstance(ha, HingeAxes)
+        cols = list(zip(*self._buf, strict=True))
+        q_u, q_f, w_u, w_f = (np.array(c) for c in cols[:4])
+        d_e, d_h = np.array(cols[4]), np.array(cols[5])
+        r_elbow = unexplained_rate_rms(
+            q_u, turn_heading(q_f, d_e), w_u, w_f, ea.flexion_upper, ea.pronation_forearm
+        )
+        r_hinge = unexplained_rate_rms(q_u, turn_heading(q_f, d_h), w_u, w_f, ha.j_upper, None)
+        if math.isfinite(r_elbow) and math.isfinite(r_hinge):
+            self._choice = "hinge" if r_hinge**2 <= HINGE_RATIO * r_elbow**2 else "elbow"
+
+    def process(
+        self,
+        q_world_from_upper: ArrayLike,
+        q_world_from_forearm: ArrayLike,
+        gyr_upper: ArrayLike,
+        gyr_forearm: ArrayLike,
+        acc_upper: ArrayLike | None = None,
+        acc_forearm: ArrayLike | None = None,
+        t: ArrayLike | None = None,
+    ) -> FloatArray:
+        """Arrays in (``(N, 4)`` quaternions, ``(N, 3)`` rates and accelerations, optional ``t`` (N,) s),
+        corrected forearm ``(N, 4)`` out. With ``t`` the first sample's period is ``dt_s``, later ones
+        ``diff(t)``."""
+        n = len(np.asarray(q_world_from_upper))
+        q_u = check_series("q_world_from_upper", q_world_from_upper, n, 4)
+        q_f = check_series("q_world_from_forearm", q_world_from_forearm, n, 4)
+        g_u = check_series("gyr_upper", gyr_upper, n, 3)
+        g_f = check_series("gyr_forearm", gyr_forearm, n, 3)
+        a_u = None if acc_upper is None else check_series("acc_upper", acc_upper, n, 3)
+        a_f = None if acc_forearm is None else check_series("acc_forearm", acc_forearm, n, 3)
+        if t is None:
+            dts: list[float | None] = [None] * n
+        else:
+            tt = np.asarray(t, dtype=float)
+            if tt.shape != (n,):
+                raise ValueError(f"t must have shape ({n},), got {tt.shape}")
+            dts = [None, *np.diff(tt).tolist()]
+        out = np.empty((n, 4))
+        for i in range(n):
+            out[i] = self.update(
+                q_u[i],
+                q_f[i],
+                g_u[i],
+                g_f[i],
+                None if a_u is None else a_u[i],
+                None if a_f is None else a_f[i],
+                dt_s=dts[i],
+            )
+        return out

@@ -1,10 +1,11 @@
 """The kinematics layer's causal heading correction, run off the capture path.
 
-:class:`armtrack.kinematics.elbow2dof.OnlineElbowHeadingCorrector` (the default, ``joint="elbow"``:
-flexion + pronation, 2 DoF) or :class:`armtrack.kinematics.heading.OnlineHeadingCorrector`
-(``joint="hinge"``) removes the forearm's heading drift relative to the upper arm from the elbow's
-kinematic constraint. Its update is cheap except when it (re-)estimates the joint axes from the motion
-so far, which can take a large fraction of a second: done inline, that would stall capture and the UI.
+:class:`armtrack.kinematics.joint_model.OnlineElbowOrHingeCorrector` (the default, ``joint="elbow"``:
+the 2-DoF elbow, flexion + pronation, or the hinge where the last minute of motion is one) or
+:class:`armtrack.kinematics.heading.OnlineHeadingCorrector` (``joint="hinge"``) removes the
+forearm's heading drift relative to the upper arm from the elbow's kinematic constraint. Its update
+is cheap except when it (re-)estimates the joint axes from the motion so far, which can take a large
+fraction of a second: done inline, that would stall capture and the UI.
 
 :class:`BackgroundHeadingCorrector` therefore runs it in its own thread: :meth:`submit` queues one pair
 of orientations and returns at once; the worker updates :attr:`delta_rad` (rad, rotation about world z
@@ -31,9 +32,9 @@ class BackgroundHeadingCorrector:
         self, dt_s: float, *, joint: str = "elbow", queue_size: int = 512, **corrector_kwargs: Any
     ) -> None:
         if joint == "elbow":
-            from armtrack.kinematics.elbow2dof import OnlineElbowHeadingCorrector
+            from armtrack.kinematics.joint_model import OnlineElbowOrHingeCorrector
 
-            self.corrector: Any = OnlineElbowHeadingCorrector(dt_s, **corrector_kwargs)
+            self.corrector: Any = OnlineElbowOrHingeCorrector(dt_s, **corrector_kwargs)
         elif joint == "hinge":
             from armtrack.kinematics.heading import OnlineHeadingCorrector
 
@@ -106,6 +107,11 @@ class BackgroundHeadingCorrector:
                 "elbow heading: corrected from the elbow's constraint; its axes moved by"
                 f" {deg:.0f} deg {t_s:.0f} s into the session: a band slid or was put back"
                 " (followed; recalibrate if you use a calibration)"
+            )
+        if getattr(self.corrector, "model", None) == "hinge":
+            return (
+                "elbow heading: corrected from the elbow's constraint (hinge model: the forearm has not"
+                " turned about its own axis in the last minute)"
             )
         return "elbow heading: corrected from the elbow's constraint"
 

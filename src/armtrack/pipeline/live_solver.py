@@ -10,8 +10,8 @@ Heading. A 6D filter's heading is arbitrary and differs per sensor (and so do th
 quaternions: each band's heading reference is where it was switched on), so each sensor gets a
 heading offset ``h`` (rotation about world z) applied on the left: ``q_world_from_sensor = Rz(h) *
 q_vqf``. The forearm's heading relative to the upper arm is found and kept from drifting by the
-kinematics layer's causal 2-DoF elbow corrector
-(:class:`armtrack.kinematics.elbow2dof.OnlineElbowHeadingCorrector`), run in a worker thread
+kinematics layer's causal elbow corrector (the 2-DoF elbow, or the hinge where the motion is one:
+:class:`armtrack.kinematics.joint_model.OnlineElbowOrHingeCorrector`), run in a worker thread
 (:mod:`armtrack.pipeline.live_heading`) so that its occasional axis re-estimation never stalls
 capture. :meth:`calibrate_static` (arm hanging, elbow extended, palm forward) sets the reference
 heading (the body's forward direction); without the corrector it also aligns the forearm's heading.

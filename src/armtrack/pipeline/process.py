@@ -32,13 +32,10 @@ from armtrack.estimation.vqf_estimator import OnboardEstimator, VqfEstimator, of
 from armtrack.kinematics.angles import joint_angles_from_segments, segment_orientations
 from armtrack.kinematics.anthropometry import DEFAULT_HEIGHT_M
 from armtrack.kinematics.calibration import Calibration, auto_calibration
-from armtrack.kinematics.elbow2dof import (
-    Elbow2DofAxes,
-    OnlineElbowHeadingCorrector,
-)
+from armtrack.kinematics.elbow2dof import Elbow2DofAxes
 from armtrack.kinematics.forward import positions_from_segments
 from armtrack.kinematics.heading import OnlineHeadingCorrector, correct_heading_offline
-from armtrack.kinematics.joint_model import correct_heading_elbow_or_hinge
+from armtrack.kinematics.joint_model import OnlineElbowOrHingeCorrector, correct_heading_elbow_or_hinge
 
 FloatArray = NDArray[np.float64]
 ProgressFn = Callable[[float, str], None]
@@ -198,14 +195,18 @@ def _correct_heading(
     su, sf = rec.sensors["upper"], rec.sensors["forearm"]
     args = (q_u, q_f, su.gyr_rad_s, sf.gyr_rad_s, su.acc_m_s2, sf.acc_m_s2)
     if online:
-        corr: OnlineElbowHeadingCorrector | OnlineHeadingCorrector
+        corr: OnlineElbowOrHingeCorrector | OnlineHeadingCorrector
         if joint == "elbow":
-            corr = OnlineElbowHeadingCorrector(rec.dt_s)
+            corr = OnlineElbowOrHingeCorrector(rec.dt_s)
         else:
             corr = OnlineHeadingCorrector(rec.dt_s, dof=1)
         q_corr = corr.process(*args, t=rec.t)
         notes.append(_online_start_note(corr.started_at_s, float(rec.t[-1] - rec.t[0])))
         notes.extend(axes_moved_note(t_s, deg) for t_s, deg in corr.axes_moves)
+        if isinstance(corr, OnlineElbowOrHingeCorrector) and corr.model_s["hinge"] > 0:
+            notes.append(online_model_note(corr.model_s, corr.switches))
+            if corr.model_s["hinge"] > corr.model_s["elbow"]:
+                return q_corr, None, "hinge"
         return q_corr, None, joint
     if joint == "elbow":
         result = correct_heading_elbow_or_hinge(rec.t, *args)
@@ -217,6 +218,18 @@ def _correct_heading(
     if not hinge.axes.excited:
         notes.append(f"hinge axis: {hinge.axes.message}")
     return hinge.q_world_from_forearm, None, joint
+
+
+def online_model_note(model_s: dict[str, float], switches: list[tuple[float, str]]) -> str:
+    """What the user should know when the online correction used the hinge model for part of the time."""
+    total = sum(model_s.values())
+    share = 100.0 * model_s["hinge"] / total if total > 0 else 0.0
+    to_hinge = [f"{t_s:.0f}" for t_s, m in switches if m == "hinge"]
+    return (
+        f"online heading correction: the last minute of motion was a hinge (no forearm rotation about"
+        f" its own axis) for {share:.0f}% of the corrected rows, where the hinge model was used (from"
+        f" {', '.join(to_hinge)} s after the first sample); the 2-DoF elbow model elsewhere"
+    )
 
 
 def axes_moved_note(time_s: float, angle_deg: float) -> str:

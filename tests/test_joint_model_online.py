@@ -1,0 +1,91 @@
+"""The online elbow-or-hinge choice (``process --online``'s default heading correction)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from armtrack.kinematics.elbow2dof import OnlineElbowHeadingCorrector
+from armtrack.kinematics.joint_model import OnlineElbowOrHingeCorrector
+from armtrack.pipeline.process import online_model_note, process_recording
+from armtrack.sources.simulator import simulate
+from test_heading_synth import make, rel_error_deg
+
+
+def test_a_hinge_with_non_myo_axes_is_corrected_by_the_hinge_filter():
+    """Hinge data with a random axis (no Myo-like mounting): the 2-DoF filter's band priors do not
+    hold and it is far off; the choice takes the hinge within seconds of its start and removes the
+    drift."""
+    s = make(seed=3, seconds=60.0, dt=0.02, dof=1)
+    corr = OnlineElbowOrHingeCorrector(0.02)
+    q_c = corr.process(s.q_u, s.q_f, s.gyr_u, s.gyr_f, t=s.t)
+    q_e = OnlineElbowHeadingCorrector(0.02).process(s.q_u, s.q_f, s.gyr_u, s.gyr_f, t=s.t)
+    late = s.t > 30
+    err = np.mean(rel_error_deg(s.q_u, q_c, s.q_u_true, s.q_f_true)[late])
+    err_elbow = np.mean(rel_error_deg(s.q_u, q_e, s.q_u_true, s.q_f_true)[late])
+    assert err < 2.0 < 10.0 < err_elbow
+    assert corr.model == "hinge"
+    assert corr.model_s["hinge"] > 0.8 * s.t[-1]
+    assert corr.switches[-1][1] == "hinge" and corr.switches[-1][0] < 15.0
+    assert corr.initialized and corr.started_at_s is not None and corr.started_at_s < 5.0
+
+
+def test_a_myo_arm_with_pronation_keeps_the_2dof_filter_exactly():
+    """Simulated Myo bands, drinking (flexion with pronation): the 2-DoF model explains the motion far
+    better, so the output is the 2-DoF filter's, sample for sample."""
+    from armtrack.pipeline.process import _orientations
+
+    rec, _ = simulate("drinking", 40.0, seed=1)
+    for sensor in rec.sensors.values():
+        sensor.quat_wxyz = None
+    quats, _ = _orientations(rec, "default", True, "vqf")
+    su, sf = rec.sensors["upper"], rec.sensors["forearm"]
+    args = (quats["upper"], quats["forearm"], su.gyr_rad_s, sf.gyr_rad_s, su.acc_m_s2, sf.acc_m_s2)
+    corr = OnlineElbowOrHingeCorrector(rec.dt_s)
+    q_c = corr.process(*args, t=rec.t)
+    q_e = OnlineElbowHeadingCorrector(rec.dt_s).process(*args, t=rec.t)
+    assert corr.model_s["hinge"] == 0.0 and corr.model == "elbow"
+    np.testing.assert_allclose(q_c, q_e, atol=1e-12)
+    res = process_recording(rec, online=True)
+    assert res.meta["heading_correction"] == "elbow"
+    assert not any("hinge model was used" in n for n in res.notes), res.notes
+
+
+def test_before_either_filter_starts_the_output_is_uncorrected():
+    s = make(seed=1, seconds=2.0, dt=0.02, dof=1)
+    still = np.zeros_like(s.gyr_u)
+    corr = OnlineElbowOrHingeCorrector(0.02)
+    q = corr.process(s.q_u, s.q_f, still, still)
+    np.testing.assert_allclose(q, s.q_f, atol=1e-12)
+    assert not corr.initialized and corr.model is None and corr.started_at_s is None
+
+
+def test_bad_input_is_named():
+    with pytest.raises(ValueError, match="dt_s"):
+        OnlineElbowOrHingeCorrector(0.0)
+    corr = OnlineElbowOrHingeCorrector(0.02)
+    q = np.tile([1.0, 0.0, 0.0, 0.0], (5, 1))
+    w = np.zeros((5, 3))
+    w[2, 1] = np.nan
+    with pytest.raises(ValueError, match=r"gyr_forearm.*sample 2"):
+        corr.process(q, q, np.zeros((5, 3)), w)
+    with pytest.raises(ValueError, match="t must have shape"):
+        corr.process(q, q, np.zeros((5, 3)), np.zeros((5, 3)), t=np.arange(4.0))
+
+
+def test_the_note_says_how_much_and_from_when():
+    note = online_model_note({"elbow": 10.0, "hinge": 30.0}, [(1.5, "elbow"), (7.0, "hinge")])
+    assert "75%" in note and "from 7 s" in note and "hinge model was used" in note
+
+
+def test_the_live_corrector_uses_the_choice():
+    from armtrack.pipeline.live_heading import BackgroundHeadingCorrector
+
+    bg = BackgroundHeadingCorrector(0.02)
+    try:
+        assert isinstance(bg.corrector, OnlineElbowOrHingeCorrector)
+        bg.corrector.model = "hinge"
+        bg.initialized = True
+        assert "hinge model" in bg.status
+    finally:
+        bg.close()
