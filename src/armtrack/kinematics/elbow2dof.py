@@ -50,7 +50,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -59,6 +59,7 @@ from armtrack.core.arrays import check_series as _check
 from armtrack.core.quat import heading_quat, qmult, qrotate, turn_heading
 from armtrack.kinematics import elbow2dof_model as em
 from armtrack.kinematics import heading_model as hm
+from armtrack.kinematics.elbow_twin import twin_is_better
 
 FloatArray = NDArray[np.float64]
 
@@ -563,14 +564,24 @@ def correct_heading_elbow_offline(
     Cost: a few vectorised passes over the N samples plus work bounded per knot.
     """
     t, q_u, q_f, gyr_u, gyr_f = _inputs(t, q_world_from_upper, q_world_from_forearm, gyr_upper, gyr_forearm)
+    acc = _accelerations(len(t), acc_upper, acc_forearm)
     if axes is None and t[-1] - t[0] >= 2 * SLIDE_BLOCK_S:
         splits = slide_splits(t, q_u, q_f, gyr_u, gyr_f)
         if splits:
-            return _correct_in_parts(t, q_u, q_f, gyr_u, gyr_f, [ts for ts, _ in splits])
-    return _correct_offline(t, q_u, q_f, gyr_u, gyr_f, axes)
+            return _correct_in_parts(t, q_u, q_f, gyr_u, gyr_f, [ts for ts, _ in splits], acc)
+    return _correct_offline(t, q_u, q_f, gyr_u, gyr_f, axes, acc)
 
 
-def _correct_in_parts(t, q_u, q_f, gyr_u, gyr_f, split_s: list[float]) -> ElbowHeadingCorrection:
+def _accelerations(n: int, acc_u: ArrayLike | None, acc_f: ArrayLike | None) -> FloatArray | None:
+    """Both accelerometers as one checked ``(n, 6)`` array ``[acc_u, acc_f]``, or None without them."""
+    if acc_u is None or acc_f is None:
+        return None
+    return np.concatenate([_check("acc_upper", acc_u, n, 3), _check("acc_forearm", acc_f, n, 3)], axis=1)
+
+
+def _correct_in_parts(
+    t, q_u, q_f, gyr_u, gyr_f, split_s: list[float], acc: FloatArray | None = None
+) -> ElbowHeadingCorrection:
     """:func:`_correct_offline` on each part between the ``split_s`` times (s), joined.
 
     A split closer than :data:`MIN_PART_S` to the start, the end or the split before it is dropped
@@ -585,9 +596,11 @@ def _correct_in_parts(t, q_u, q_f, gyr_u, gyr_f, split_s: list[float]) -> ElbowH
             cuts.append(c)
     cuts.append(len(t))
     if len(cuts) == 2:
-        return _correct_offline(t, q_u, q_f, gyr_u, gyr_f, None)
+        return _correct_offline(t, q_u, q_f, gyr_u, gyr_f, None, acc)
     parts = [
-        _correct_offline(t[a:b], q_u[a:b], q_f[a:b], gyr_u[a:b], gyr_f[a:b], None)
+        _correct_offline(
+            t[a:b], q_u[a:b], q_f[a:b], gyr_u[a:b], gyr_f[a:b], None, None if acc is None else acc[a:b]
+        )
         for a, b in itertools.pairwise(cuts)
     ]
     length = np.diff(cuts)
@@ -609,8 +622,11 @@ def _correct_in_parts(t, q_u, q_f, gyr_u, gyr_f, split_s: list[float]) -> ElbowH
     )
 
 
-def _correct_offline(t, q_u, q_f, gyr_u, gyr_f, axes: Elbow2DofAxes | None) -> ElbowHeadingCorrection:
-    """One set of axes for the whole of ``t`` (checked arrays)."""
+def _correct_offline(
+    t, q_u, q_f, gyr_u, gyr_f, axes: Elbow2DofAxes | None, acc: FloatArray | None = None
+) -> ElbowHeadingCorrection:
+    """One set of axes for the whole of ``t`` (checked arrays); with the accelerometers (``acc``
+    ``(N, 6)``, upper then forearm) the mirror twin is resolved (:mod:`armtrack.kinematics.elbow_twin`)."""
     if axes is None:
         axes = _estimate_axes(t, q_u, q_f, gyr_u, gyr_f)
     idx = np.arange(0, len(t), _stride(t, SMOOTH_RATE_HZ))
@@ -621,16 +637,19 @@ def _correct_offline(t, q_u, q_f, gyr_u, gyr_f, axes: Elbow2DofAxes | None) -> E
     _, _, wts_s, (t_knots, knots) = _fit(ts, q_u[idx], q_f[idx], gyr_u[idx], gyr_f[idx], dt_s, axes)
     delta = np.interp(t, t_knots, knots)
     wts = wts_s[np.searchsorted(ts, t, side="right") - 1]
-    used = Elbow2DofAxes(
-        axes.flexion_upper,
-        axes.pronation_forearm,
-        axes.carrying_cos,
-        axes.quality,
-        axes.excited,
-        axes.message,
-        axes.twist_gap,
-    )
+    used = replace(axes)
+    if acc is not None:
+        delta, used = _resolve_twin(t, q_u, q_f, gyr_u, gyr_f, acc, delta, used)
     return ElbowHeadingCorrection(turn_heading(q_f, delta), delta, used, wts)
+
+
+def _resolve_twin(t, q_u, q_f, gyr_u, gyr_f, acc: FloatArray, delta: FloatArray, axes: Elbow2DofAxes):
+    """``(delta, axes)``, or their mirror twin ``(delta + pi, carrying_cos -> -carrying_cos)`` when the
+    joint-centre accelerations say so (:func:`armtrack.kinematics.elbow_twin.twin_is_better`)."""
+    j1, j2, c = _unit(axes.flexion_upper), _unit(axes.pronation_forearm), float(axes.carrying_cos)
+    if twin_is_better(t, q_u, q_f, gyr_u, gyr_f, acc[:, :3], acc[:, 3:], delta, j1, j2, c):
+        return delta + np.pi, replace(axes, carrying_cos=-c)
+    return delta, axes
 
 
 def _rot(q: list[float], v: list[float]) -> tuple[float, float, float]:

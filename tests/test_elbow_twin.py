@@ -1,0 +1,102 @@
+"""The 2-DoF elbow's mirror twin (delta + pi) in planar motion, resolved by the joint-centre accelerations."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from armtrack.core.quat import qconj, qmult, qrotate, quat_from_axis_angle, quat_from_rotvec
+from armtrack.kinematics import elbow2dof_model as em
+from armtrack.kinematics.elbow2dof import correct_heading_elbow_offline
+from armtrack.kinematics.elbow_twin import hypothesis_costs, twin_is_better
+from armtrack.pipeline.process import _orientations, process_recording
+from armtrack.sources.simulator import simulate
+
+
+def _unit(v):
+    v = np.asarray(v, float)
+    return v / np.linalg.norm(v)
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    st.floats(-np.pi, np.pi),
+    st.lists(st.floats(-3.0, 3.0), min_size=6, max_size=6),
+    st.floats(-0.3, 0.3),
+)
+def test_in_planar_motion_the_twin_fits_the_gyroscopes_exactly_as_well(heading, rv, tilt):
+    """Both segments turning about one horizontal world axis: the 2-DoF residuals of ``(delta, c)``
+    and ``(delta + pi, -c)`` are equal, whatever the mounting and heading (the twin is exact)."""
+    t = np.linspace(0.0, 10.0, 400)
+    a = np.array([np.cos(heading), np.sin(heading), 0.0])  # the horizontal axis of every rotation
+    phi_u = 0.6 * np.sin(1.1 * t)
+    phi_f = phi_u + 0.8 + 0.5 * np.sin(0.7 * t)
+    mount_u, mount_f = quat_from_rotvec(rv[:3]), quat_from_rotvec(rv[3:])
+    q_u = qmult(quat_from_axis_angle(a, phi_u), mount_u)
+    q_f = qmult(quat_from_axis_angle(a, phi_f), mount_f)
+    dt = t[1] - t[0]
+    w_u = np.gradient(phi_u, dt)[:, None] * qrotate(qconj(mount_u), a)[None, :]
+    w_f = np.gradient(phi_f, dt)[:, None] * qrotate(qconj(mount_f), a)[None, :]
+    j1 = qrotate(qconj(mount_u), a)  # flexion axis in the upper frame
+    j2 = _unit(np.cross(qrotate(qconj(mount_f), a), [0.3, -0.2, 0.9]) + tilt * qrotate(qconj(mount_f), a))
+    c = float(np.mean(np.sum(qrotate(q_u, j1) * qrotate(q_f, j2), axis=1)))
+    delta = np.zeros_like(t)
+    r_keep, _ = em.evaluate(em.coefficients(*em.world_vectors(q_u, q_f, w_u, w_f, j1, j2), c), delta)
+    r_twin, _ = em.evaluate(em.coefficients(*em.world_vectors(q_u, q_f, w_u, w_f, j1, j2), -c), delta + np.pi)
+    np.testing.assert_allclose(np.abs(r_twin), np.abs(r_keep), atol=1e-9)
+    assert np.max(np.abs(r_keep)) < 1e-6
+
+
+def _offline_inputs(motion, seconds, seed):
+    rec, truth = simulate(motion, seconds, seed=seed)
+    for sensor in rec.sensors.values():
+        sensor.quat_wxyz = None
+    quats, _ = _orientations(rec, "default", False, "vqf")
+    su, sf = rec.sensors["upper"], rec.sensors["forearm"]
+    args = (rec.t, quats["upper"], quats["forearm"], su.gyr_rad_s, sf.gyr_rad_s)
+    return rec, truth, args, (su.acc_m_s2, sf.acc_m_s2)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_the_reports_planar_motion_gets_the_elbow_the_right_way_round(seed):
+    """The 2017 report's own motion (arm lifted forward, elbow flexed, all in the sagittal plane):
+    without the accelerometers these recordings land on the twin (elbow angle 75-100 deg off); with
+    them ``process`` is within a degree."""
+    rec, truth, args, acc = _offline_inputs("report_planar", 60.0, seed)
+    q_true_rel = qmult(qconj(truth.q_world_from_upper_sensor), truth.q_world_from_forearm_sensor)
+
+    def rel_err(q_f):
+        e = qmult(qconj(q_true_rel), qmult(qconj(args[1]), q_f))
+        return np.degrees(np.mean(2 * np.arccos(np.clip(np.abs(e[:, 0]), 0, 1))))
+
+    gyro_only = correct_heading_elbow_offline(*args)
+    with_acc = correct_heading_elbow_offline(*args, *acc)
+    assert rel_err(gyro_only.q_world_from_forearm) > 150.0  # the twin: the same gyro fit, half a turn off
+    assert rel_err(with_acc.q_world_from_forearm) < 5.0
+    assert with_acc.carrying_cos == pytest.approx(-gyro_only.carrying_cos)
+    res = process_recording(rec)
+    err = np.abs(res.columns["elbow_angle_deg"] - np.degrees(truth.elbow_angle_rad))
+    assert np.mean(err) < 2.0
+
+
+def test_outside_planar_motion_the_twin_is_far_worse_and_is_kept_out():
+    _, _, args, acc = _offline_inputs("drinking", 40.0, 1)
+    r = correct_heading_elbow_offline(*args, *acc)
+    ax = r.axes
+    keep, twin = hypothesis_costs(
+        *args, *acc, r.delta_rad, ax.flexion_upper, ax.pronation_forearm, ax.carrying_cos
+    )
+    assert twin > 10 * keep
+    axes = (ax.flexion_upper, ax.pronation_forearm, ax.carrying_cos)
+    assert not twin_is_better(*args, *acc, r.delta_rad, *axes)
+    np.testing.assert_allclose(r.delta_rad, correct_heading_elbow_offline(*args).delta_rad)
+
+
+def test_without_enough_motion_there_is_no_verdict():
+    _, _, args, acc = _offline_inputs("rest", 10.0, 0)
+    n = len(args[0])
+    keep, twin = hypothesis_costs(*args, *acc, np.zeros(n), np.array([0, 0, 1.0]), np.array([1.0, 0, 0]), 0.1)
+    assert np.isnan(keep) and np.isnan(twin)
+    assert not twin_is_better(*args, *acc, np.zeros(n), np.array([0, 0, 1.0]), np.array([1.0, 0, 0]), 0.1)
