@@ -101,27 +101,33 @@ def _tangent_basis(j: FloatArray) -> tuple[FloatArray, FloatArray]:
     return b1, np.cross(j, b1)
 
 
-def _cross_norm_and_grad(w: FloatArray, j: FloatArray, b1: FloatArray, b2: FloatArray):
-    """``|w x j|`` (N,) and its derivative along the tangent directions b1, b2 (N, 2)."""
-    c = np.cross(w, j)
-    n = np.linalg.norm(c, axis=1)
+def _cross_norm_and_grad(w: FloatArray, j: FloatArray, b1: FloatArray, b2: FloatArray, ww: FloatArray):
+    """``|w x j|`` (N,) and its derivative along the tangent directions b1, b2 (N, 2).
+
+    ``j``, ``b1``, ``b2`` orthonormal, ``ww`` = ``|w|^2`` (N,). By Lagrange's identity
+    ``|w x j|^2 = |w|^2 - (w.j)^2`` and ``(w x j).(w x b) = -(w.b)(w.j)`` for ``b`` perpendicular to
+    ``j``, so ``d|w x j|/dj . b = -(w.b)(w.j) / |w x j|``: three dot products per sample, no cross
+    products (the hinge fit's hot loop).
+    """
+    p = w @ np.stack([j, b1, b2], axis=1)
+    wj = p[:, 0]
+    n = np.sqrt(np.maximum(ww - wj * wj, 0.0))
     ns = np.maximum(n, 1e-9)
-    # d|w x j| / dj . b = (w x j) . (w x b) / |w x j|
-    g1 = np.einsum("ij,ij->i", c, np.cross(w, b1)) / ns
-    g2 = np.einsum("ij,ij->i", c, np.cross(w, b2)) / ns
-    return n, np.stack([g1, g2], axis=1)
+    return n, -(p[:, 1:] * (wj / ns)[:, None])
 
 
 def _fit_from(w_u: FloatArray, w_f: FloatArray, ju: FloatArray, jf: FloatArray, iters: int = 30):
     """Gauss-Newton with Cauchy weights on the two spheres; returns (ju, jf, cost, JtJ/N, residuals)."""
     lam = 1e-3
     s2 = CAUCHY_SCALE_RAD_S**2
+    ww_u = np.einsum("ij,ij->i", w_u, w_u)
+    ww_f = np.einsum("ij,ij->i", w_f, w_f)
 
     def evaluate(ju: FloatArray, jf: FloatArray):
         bu1, bu2 = _tangent_basis(ju)
         bf1, bf2 = _tangent_basis(jf)
-        nu, gu = _cross_norm_and_grad(w_u, ju, bu1, bu2)
-        nf, gf = _cross_norm_and_grad(w_f, jf, bf1, bf2)
+        nu, gu = _cross_norm_and_grad(w_u, ju, bu1, bu2, ww_u)
+        nf, gf = _cross_norm_and_grad(w_f, jf, bf1, bf2, ww_f)
         e = nu - nf
         J = np.concatenate([gu, -gf], axis=1)
         cost = float(np.sum(np.log1p(e * e / s2)))

@@ -80,6 +80,20 @@ def angular_acceleration(gyr_rad_s: ArrayLike, dt_s: float, causal: bool = False
     return out
 
 
+def _angular_acceleration_at(w: FloatArray, dt_s: float, idx: NDArray[np.intp]) -> FloatArray:
+    """:func:`angular_acceleration` (central differences, one-sided at the ends) at the samples ``idx``."""
+    n = len(w)
+    out = np.zeros((len(idx), 3))
+    if n < 2:
+        return out
+    inner = (idx > 0) & (idx < n - 1)
+    k = idx[inner]
+    out[inner] = (w[k + 1] - w[k - 1]) / (2 * dt_s)
+    out[idx == 0] = (w[1] - w[0]) / dt_s
+    out[idx == n - 1] = (w[-1] - w[-2]) / dt_s
+    return out
+
+
 def gamma_matrix(w: FloatArray, w_dot: FloatArray) -> FloatArray:
     """``G`` (N, 3, 3) with ``Gamma(r) = G @ r = w x (w x r) + w_dot x r``."""
     n = len(w)
@@ -110,8 +124,8 @@ def estimate_joint_centre(
     w_u = _check("gyr_upper_rad_s", gyr_upper_rad_s, n)
     a_f = _check("acc_forearm_m_s2", acc_forearm_m_s2, n)
     w_f = _check("gyr_forearm_rad_s", gyr_forearm_rad_s, n)
-    G_u = gamma_matrix(w_u, angular_acceleration(w_u, dt_s))
-    G_f = gamma_matrix(w_f, angular_acceleration(w_f, dt_s))
+    if not dt_s > 0:
+        raise ValueError(f"dt_s must be positive, got {dt_s}")
     sel = np.flatnonzero(
         (np.linalg.norm(w_u, axis=1) > MIN_RATE_RAD_S) | (np.linalg.norm(w_f, axis=1) > MIN_RATE_RAD_S)
     )
@@ -120,7 +134,10 @@ def estimate_joint_centre(
         return JointCentre(z, z.copy(), float("nan"), len(sel), f"too little rotation ({len(sel)} samples)")
     if len(sel) > MAX_FIT_SAMPLES:
         sel = sel[np.linspace(0, len(sel) - 1, MAX_FIT_SAMPLES).astype(int)]
-    a_u, a_f, G_u, G_f = a_u[sel], a_f[sel], G_u[sel], G_f[sel]
+    # Gamma only where the fit looks (the same differences as angular_acceleration, at those samples)
+    G_u = gamma_matrix(w_u[sel], _angular_acceleration_at(w_u, dt_s, sel))
+    G_f = gamma_matrix(w_f[sel], _angular_acceleration_at(w_f, dt_s, sel))
+    a_u, a_f = a_u[sel], a_f[sel]
     x = np.zeros(6)
     s2 = CAUCHY_SCALE_M_S2**2
     prior = 1.0 / PRIOR_STD_M**2
