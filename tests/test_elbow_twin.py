@@ -9,8 +9,8 @@ from hypothesis import strategies as st
 
 from armtrack.core.quat import qconj, qmult, qrotate, quat_from_axis_angle, quat_from_rotvec
 from armtrack.kinematics import elbow2dof_model as em
-from armtrack.kinematics.elbow2dof import correct_heading_elbow_offline
-from armtrack.kinematics.elbow_twin import hypothesis_costs, twin_is_better
+from armtrack.kinematics.elbow2dof import OnlineElbowHeadingCorrector, correct_heading_elbow_offline
+from armtrack.kinematics.elbow_twin import TwinCosts, hypothesis_costs, twin_is_better
 from armtrack.pipeline.process import _orientations, process_recording
 from armtrack.sources.simulator import simulate
 
@@ -85,11 +85,10 @@ def test_outside_planar_motion_the_twin_is_far_worse_and_is_kept_out():
     _, _, args, acc = _offline_inputs("drinking", 40.0, 1)
     r = correct_heading_elbow_offline(*args, *acc)
     ax = r.axes
-    keep, twin = hypothesis_costs(
-        *args, *acc, r.delta_rad, ax.flexion_upper, ax.pronation_forearm, ax.carrying_cos
-    )
-    assert twin > 10 * keep
     axes = (ax.flexion_upper, ax.pronation_forearm, ax.carrying_cos)
+    costs = hypothesis_costs(*args, *acc, r.delta_rad, *axes)
+    assert costs.decided and costs.twin > 10 * costs.keep
+    assert costs.gyro_twin > 10 * costs.gyro_keep  # the gyroscopes alone rule the twin out here
     assert not twin_is_better(*args, *acc, r.delta_rad, *axes)
     np.testing.assert_allclose(r.delta_rad, correct_heading_elbow_offline(*args).delta_rad)
 
@@ -97,6 +96,38 @@ def test_outside_planar_motion_the_twin_is_far_worse_and_is_kept_out():
 def test_without_enough_motion_there_is_no_verdict():
     _, _, args, acc = _offline_inputs("rest", 10.0, 0)
     n = len(args[0])
-    keep, twin = hypothesis_costs(*args, *acc, np.zeros(n), np.array([0, 0, 1.0]), np.array([1.0, 0, 0]), 0.1)
-    assert np.isnan(keep) and np.isnan(twin)
+    costs = hypothesis_costs(*args, *acc, np.zeros(n), np.array([0, 0, 1.0]), np.array([1.0, 0, 0]), 0.1)
+    assert not costs.decided and np.isnan(costs.keep) and np.isnan(costs.twin)
     assert not twin_is_better(*args, *acc, np.zeros(n), np.array([0, 0, 1.0]), np.array([1.0, 0, 0]), 0.1)
+
+
+def test_a_tie_keeps_the_fit():
+    """Both hypotheses explaining the accelerations equally (badly): no flip on a coin toss."""
+    assert not TwinCosts(0.4, 3.7, 313.1, 308.3).twin_wins  # a real one (OpenAXES, 7 s into a re-fit)
+    assert TwinCosts(10.0, 10.0, 250.0, 120.0).twin_wins
+    assert not TwinCosts(10.0, 10.0, 250.0, float("nan")).twin_wins
+
+
+def test_online_the_report_motion_stays_the_right_way_round():
+    """Causal: each re-fit of the online filter is checked against its twin on the buffered past,
+    with the inclinations of VQF's offline variant over that buffer. Without accelerometers this
+    recording's later re-fits land on the twin; with them it stays the right way round."""
+    rec, truth = simulate("report_planar", 60.0, seed=17)
+    for sensor in rec.sensors.values():
+        sensor.quat_wxyz = None
+    quats, _ = _orientations(rec, "default", True, "vqf")
+    su, sf = rec.sensors["upper"], rec.sensors["forearm"]
+    args = (quats["upper"], quats["forearm"], su.gyr_rad_s, sf.gyr_rad_s)
+    q_true_rel = qmult(qconj(truth.q_world_from_upper_sensor), truth.q_world_from_forearm_sensor)
+
+    def rel_err(q_f):
+        e = qmult(qconj(q_true_rel), qmult(qconj(args[0]), q_f))
+        return np.degrees(np.mean(2 * np.arccos(np.clip(np.abs(e[:, 0]), 0, 1))))
+
+    gyro_only = OnlineElbowHeadingCorrector(rec.dt_s).process(*args, t=rec.t)
+    with_acc = OnlineElbowHeadingCorrector(rec.dt_s).process(*args, su.acc_m_s2, sf.acc_m_s2, t=rec.t)
+    assert rel_err(gyro_only) > 30.0
+    assert rel_err(with_acc) < 10.0  # the causal filters carry ~2 deg of inclination error here
+    res = process_recording(rec, online=True)
+    err = np.abs(res.columns["elbow_angle_deg"] - np.degrees(truth.elbow_angle_rad))
+    assert np.mean(err) < 3.0

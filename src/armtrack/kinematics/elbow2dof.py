@@ -56,12 +56,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from armtrack.core.arrays import check_series as _check
-from armtrack.core.quat import heading_quat, qmult, qrotate, turn_heading
+from armtrack.core.quat import heading_quat, qconj, qmult, qrotate, turn_heading
+from armtrack.estimation.vqf_estimator import offline_orientation
 from armtrack.kinematics import elbow2dof_model as em
 from armtrack.kinematics import heading_model as hm
-from armtrack.kinematics.elbow_twin import twin_is_better
+from armtrack.kinematics.elbow_twin import hypothesis_costs, twin_is_better
 
 FloatArray = NDArray[np.float64]
+_NO_ACC = np.full(6, np.nan)
 
 #: Heading window of the global grid search (s): the drift is nearly constant over it.
 WINDOW_S = 5.0
@@ -652,6 +654,26 @@ def _resolve_twin(t, q_u, q_f, gyr_u, gyr_f, acc: FloatArray, delta: FloatArray,
     return delta, axes
 
 
+def _twin_costs_causal(t, q_u, q_f, gyr_u, gyr_f, acc: FloatArray, delta: FloatArray, axes: Elbow2DofAxes):
+    """The mirror-twin costs (:func:`armtrack.kinematics.elbow_twin.hypothesis_costs`) of an online
+    re-fit: on the buffered past only, but with each sensor's inclination from VQF's offline variant
+    over that buffer (the causal filters' inclination error in repeated planar swings, ~2 deg, biases
+    the joint-centre test: one wrong flip in five re-fits on simulated report motion). The re-fit's
+    heading is carried over to those orientations through each sensor's heading difference: with
+    ``q_o = Rz(h) q`` per sensor, ``delta`` becomes ``delta + h_u - h_f``."""
+    dt = float(np.median(np.diff(t)))
+    q_uo = offline_orientation(acc[:, :3], gyr_u, dt)
+    q_fo = offline_orientation(acc[:, 3:], gyr_f, dt)
+    d_off = delta + _z_twist(qmult(q_uo, qconj(q_u))) - _z_twist(qmult(q_fo, qconj(q_f)))
+    j1, j2, c = _unit(axes.flexion_upper), _unit(axes.pronation_forearm), float(axes.carrying_cos)
+    return hypothesis_costs(t, q_uo, q_fo, gyr_u, gyr_f, acc[:, :3], acc[:, 3:], d_off, j1, j2, c)
+
+
+def _z_twist(q: FloatArray) -> FloatArray:
+    """Angle (rad) of the rotation about world z in each ``q`` (its twist about z)."""
+    return 2.0 * np.arctan2(q[:, 3], q[:, 0])
+
+
 def _rot(q: list[float], v: list[float]) -> tuple[float, float, float]:
     """``q v q*`` for one unit quaternion ``[w, x, y, z]`` and 3-vector (plain floats, per-sample path)."""
     w, x, y, z = q
@@ -699,7 +721,8 @@ class OnlineElbowHeadingCorrector:
     """Causal 2-DoF heading correction, a streaming stage (see module docstring).
 
     ``update(q_u, q_f, gyr_u, gyr_f, acc_u, acc_f, dt_s)`` takes one sample of both sensors
-    (``q_world_from_*`` (4,), rad/s, m/s^2; ``acc_*`` unused) and returns the corrected
+    (``q_world_from_*`` (4,), rad/s, m/s^2; ``acc_*`` resolve each re-fit's mirror twin,
+    :func:`_resolve_twin_causal`, and may be None) and returns the corrected
     ``q_world_from_forearm`` (4,); :meth:`process` does the same for ``(N, ·)`` arrays and returns
     ``(N, 4)``. :attr:`delta_rad` is the current heading offset, :attr:`axes` the current axes
     (None until the first estimate), :attr:`initialized` whether the correction has started.
@@ -728,7 +751,7 @@ class OnlineElbowHeadingCorrector:
         self._t = 0.0
         self._stride = max(1, round(1.0 / (FIT_RATE_HZ * self.dt_s)))
         self._count = 0
-        self._buf: deque[tuple[float, FloatArray, FloatArray, FloatArray, FloatArray]] = deque(
+        self._buf: deque[tuple[float, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]] = deque(
             maxlen=max(10, round(ONLINE_WINDOW_S / (self._stride * self.dt_s)))
         )
         self._moving_s = 0.0
@@ -746,12 +769,12 @@ class OnlineElbowHeadingCorrector:
         return self._axes_watch.moves
 
     # -- axes and a fresh heading from the (decimated, capped) history
-    def _collect(self, q_u, q_f, gyr_u, gyr_f, dt) -> None:
+    def _collect(self, q_u, q_f, gyr_u, gyr_f, acc, dt) -> None:
         self._t += dt
         if max(math.sqrt(gyr_u @ gyr_u), math.sqrt(gyr_f @ gyr_f)) > MOVING_RATE_RAD_S:
             self._moving_s += dt
         if self._count % self._stride == 0:
-            self._buf.append((self._t, q_u.copy(), q_f.copy(), gyr_u.copy(), gyr_f.copy()))
+            self._buf.append((self._t, q_u.copy(), q_f.copy(), gyr_u.copy(), gyr_f.copy(), acc))
         self._count += 1
         if self._moving_s < self._next_s or len(self._buf) < 10:
             return
@@ -767,12 +790,13 @@ class OnlineElbowHeadingCorrector:
             kept = _fit(t, *cols, dt_fit, self.axes)
             if (1.0 - kept[0].quality) ** 2 <= KEEP_UNEXPLAINED_RATIO * (1.0 - axes.quality) ** 2:
                 axes, delta = kept[0], kept[1]
-        if self._given_axes is None:
-            self.axes = axes
-            if axes.excited and self._next >= len(ONLINE_SCHEDULE_S):  # settled: watch for a band move
-                self._axes_watch.observe(
-                    self._clock.elapsed_s or 0.0, axes.flexion_upper, axes.pronation_forearm
-                )
+        acc = np.array([b[5] for b in self._buf])
+        if np.isfinite(acc).all():
+            delta, axes = self._resolve_twin(t, cols, acc, delta, axes)
+        self.axes = axes  # given axes: the fit's copy (the mirror twin's carrying cosine, if it won)
+        if self._given_axes is None and axes.excited and self._next >= len(ONLINE_SCHEDULE_S):
+            # settled: watch for a band move
+            self._axes_watch.observe(self._clock.elapsed_s or 0.0, axes.flexion_upper, axes.pronation_forearm)
         tail = t >= t[-1] - WINDOW_S
         rate = float(np.polyfit(t[tail] - t[-1], delta[tail], 1)[0]) if tail.sum() > 2 else 0.0
         # the buffer ends at this sample: continue from the smoothed heading and its slope
@@ -781,6 +805,15 @@ class OnlineElbowHeadingCorrector:
         self._rate = rate
         self._P = (float(np.deg2rad(2.0)) ** 2, 0.0, hm.INITIAL_RATE_STD_RAD_S**2 / 4)
         self.initialized = True
+
+    def _resolve_twin(self, t, cols, acc, delta, axes):
+        """A re-fit or its mirror twin (:mod:`armtrack.kinematics.elbow_twin`), decided causally by the
+        joint-centre test on the buffer (:func:`_twin_costs_causal`); kept as fitted while the buffer
+        has too little fast motion for it."""
+        costs = _twin_costs_causal(t, *cols, acc, delta, axes)
+        if costs.twin_wins:
+            return delta + np.pi, replace(axes, carrying_cos=-float(axes.carrying_cos))
+        return delta, axes
 
     def update(
         self,
@@ -798,6 +831,11 @@ class OnlineElbowHeadingCorrector:
         q_f = np.asarray(q_world_from_forearm, dtype=float)
         g_u = np.asarray(gyr_upper, dtype=float)
         g_f = np.asarray(gyr_forearm, dtype=float)
+        acc = (
+            _NO_ACC
+            if acc_upper is None or acc_forearm is None
+            else np.concatenate([np.asarray(acc_upper, dtype=float), np.asarray(acc_forearm, dtype=float)])
+        )
         was = self.initialized
         self._clock.tick(dt)
         event = self._rest.update(g_u, g_f, dt)
@@ -805,7 +843,7 @@ class OnlineElbowHeadingCorrector:
             self._P, self._rate = hm.rest_transition(self._P, self._rate, event)
         if was:
             self._step(q_u, q_f, g_u, g_f, dt)
-        self._collect(q_u, q_f, g_u, g_f, dt)
+        self._collect(q_u, q_f, g_u, g_f, acc, dt)
         self._clock.mark(self.initialized)
         h = 0.5 * self.delta_rad
         c, s = math.cos(h), math.sin(h)
@@ -861,6 +899,7 @@ class OnlineElbowHeadingCorrector:
         q_f = _check("q_world_from_forearm", q_world_from_forearm, n, 4)
         g_u = _check("gyr_upper", gyr_upper, n, 3)
         g_f = _check("gyr_forearm", gyr_forearm, n, 3)
+        acc = _accelerations(n, acc_upper, acc_forearm)
         if t is None:
             dts: list[float | None] = [None] * n
         else:
@@ -870,5 +909,6 @@ class OnlineElbowHeadingCorrector:
             dts = [None, *np.diff(tt).tolist()]
         out = np.empty((n, 4))
         for i in range(n):
-            out[i] = self.update(q_u[i], q_f[i], g_u[i], g_f[i], dt_s=dts[i])
+            a_u, a_f = (None, None) if acc is None else (acc[i, :3], acc[i, 3:])
+            out[i] = self.update(q_u[i], q_f[i], g_u[i], g_f[i], a_u, a_f, dt_s=dts[i])
         return out

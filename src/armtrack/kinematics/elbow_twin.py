@@ -27,6 +27,8 @@ hypothesis 2-5x cheaper on every seed).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -41,6 +43,42 @@ FloatArray = NDArray[np.float64]
 MOVING_RATE_RAD_S = 0.1
 #: At most this many samples are compared (evenly spread over the moving ones).
 MAX_SAMPLES = 6000
+#: Fewest moving samples for the gyroscope parts.
+MIN_MOVING = 10
+#: The twin is taken only when it costs at least this much less (summed squared normalised residuals:
+#: a 3-sigma preference, as the twist search's gap ``elbow2dof.MIN_ALPHA_GAP``); a tie (both explaining
+#: the accelerations equally badly: IMUs not on the joint the model assumes) keeps the fit.
+MIN_GAP = 9.0
+
+
+@dataclass(frozen=True)
+class TwinCosts:
+    """Robust costs (sums of Huber-capped squared normalised residuals) of ``(delta, c)`` ("keep") and
+    of its twin ``(delta + pi, -c)``: the 2-DoF gyroscope residuals and the joint-centre residuals.
+    A part is nan when it could not be computed (too little motion, no joint-centre fit)."""
+
+    gyro_keep: float
+    gyro_twin: float
+    acc_keep: float
+    acc_twin: float
+
+    @property
+    def decided(self) -> bool:
+        """Whether all four parts were computed (the test can decide)."""
+        return bool(np.isfinite([self.gyro_keep, self.gyro_twin, self.acc_keep, self.acc_twin]).all())
+
+    @property
+    def twin_wins(self) -> bool:
+        """Whether the test decided for the twin, by at least :data:`MIN_GAP`."""
+        return self.decided and self.twin <= self.keep - MIN_GAP
+
+    @property
+    def keep(self) -> float:
+        return self.gyro_keep + self.acc_keep
+
+    @property
+    def twin(self) -> float:
+        return self.gyro_twin + self.acc_twin
 
 
 def hypothesis_costs(
@@ -55,42 +93,46 @@ def hypothesis_costs(
     j1: FloatArray,
     j2: FloatArray,
     c: float,
-) -> tuple[float, float]:
-    """Robust costs (sums of Huber-capped squared normalised residuals) of ``(delta, c)`` and of its
-    twin ``(delta + pi, -c)``; ``(nan, nan)`` without enough moving samples or joint-centre fit.
+) -> TwinCosts:
+    """The two hypotheses' costs (:class:`TwinCosts`) on the moving samples.
 
-    ``t`` (N,) s; the arrays are one recording's (or window's) consecutive samples.
+    ``t`` (N,) s; the arrays are one recording's (or window's) consecutive samples. The gyroscope
+    parts need :data:`MIN_MOVING` moving samples, the joint-centre parts a joint-centre fit
+    (:func:`armtrack.kinematics.joint_centre.estimate_joint_centre`: 50 samples turning > 0.3 rad/s).
     """
+    nan = float("nan")
     n = len(t)
     moving = (np.linalg.norm(gyr_u, axis=1) > MOVING_RATE_RAD_S) | (
         np.linalg.norm(gyr_f, axis=1) > MOVING_RATE_RAD_S
     )
     sel = np.flatnonzero(moving)
-    if n < 3 or len(sel) < 50:
-        return float("nan"), float("nan")
-    dt = float(np.median(np.diff(t)))
-    jc = estimate_joint_centre(acc_u, gyr_u, acc_f, gyr_f, dt)
-    if not np.isfinite(jc.residual_rms_m_s2):
-        return float("nan"), float("nan")
+    if n < 3 or len(sel) < MIN_MOVING:
+        return TwinCosts(nan, nan, nan, nan)
     if len(sel) > MAX_SAMPLES:
         sel = sel[np.linspace(0, len(sel) - 1, MAX_SAMPLES).astype(int)]
-    b_u = qrotate(q_u[sel], _joint_acc(acc_u, gyr_u, t, jc.r_upper, sel))
-    b_f = qrotate(q_f[sel], _joint_acc(acc_f, gyr_f, t, jc.r_forearm, sel))
     w_u, w_f, d = gyr_u[sel], gyr_f[sel], delta[sel]
     sig = em.sigmas(w_u, w_f)
     k2 = hm.HUBER_K**2
 
-    def cost(dd: FloatArray, cc: float) -> float:
+    def gyro(dd: FloatArray, cc: float) -> float:
         coef = em.coefficients(*em.world_vectors(q_u[sel], q_f[sel], w_u, w_f, j1, j2), cc)
         r, _ = em.evaluate(coef, dd)
-        gyro = np.minimum((r / sig) ** 2, k2).sum()
+        return float(np.minimum((r / sig) ** 2, k2).sum())
+
+    g_keep, g_twin = gyro(d, c), gyro(d + np.pi, -c)
+    jc = estimate_joint_centre(acc_u, gyr_u, acc_f, gyr_f, float(np.median(np.diff(t))))
+    if not np.isfinite(jc.residual_rms_m_s2):
+        return TwinCosts(g_keep, g_twin, nan, nan)
+    b_u = qrotate(q_u[sel], _joint_acc(acc_u, gyr_u, t, jc.r_upper, sel))
+    b_f = qrotate(q_f[sel], _joint_acc(acc_f, gyr_f, t, jc.r_forearm, sel))
+
+    def acc(dd: FloatArray) -> float:
         co, si = np.cos(dd), np.sin(dd)
         ex = b_u[:, 0] - (co * b_f[:, 0] - si * b_f[:, 1])
         ey = b_u[:, 1] - (si * b_f[:, 0] + co * b_f[:, 1])
-        acc = np.minimum((ex * ex + ey * ey) / hm.JOINT_ACC_NOISE_M_S2**2, k2).sum()
-        return float(gyro + acc)
+        return float(np.minimum((ex * ex + ey * ey) / hm.JOINT_ACC_NOISE_M_S2**2, k2).sum())
 
-    return cost(d, c), cost(d + np.pi, -c)
+    return TwinCosts(g_keep, g_twin, acc(d), acc(d + np.pi))
 
 
 def twin_is_better(
@@ -106,9 +148,12 @@ def twin_is_better(
     j2: FloatArray,
     c: float,
 ) -> bool:
-    """Whether the twin ``(delta + pi, -c)`` costs less (arguments as :func:`hypothesis_costs`)."""
-    keep, twin = hypothesis_costs(t, q_u, q_f, gyr_u, gyr_f, acc_u, acc_f, delta, j1, j2, c)
-    return bool(np.isfinite(keep) and np.isfinite(twin) and twin < keep)
+    """Whether the twin ``(delta + pi, -c)`` costs at least :data:`MIN_GAP` less in total (arguments
+    as :func:`hypothesis_costs`)."""
+    return hypothesis_costs(t, q_u, q_f, gyr_u, gyr_f, acc_u, acc_f, delta, j1, j2, c).twin_wins
+
+
+
 
 
 def _joint_acc(

@@ -223,11 +223,12 @@ def _correct_heading(
 def online_model_note(model_s: dict[str, float], switches: list[tuple[float, str]]) -> str:
     """What the user should know when the online correction used the hinge model for part of the time."""
     total = sum(model_s.values())
-    share = 100.0 * model_s["hinge"] / total if total > 0 else 0.0
+    pct = 100.0 * model_s["hinge"] / total if total > 0 else 0.0
+    share = f"{pct:.0f}%" if pct >= 1.0 else "under 1%"
     to_hinge = [f"{t_s:.0f}" for t_s, m in switches if m == "hinge"]
     return (
         f"online heading correction: the last minute of motion was a hinge (no forearm rotation about"
-        f" its own axis) for {share:.0f}% of the corrected rows, where the hinge model was used (from"
+        f" its own axis) for {share} of the corrected rows, where the hinge model was used (from"
         f" {', '.join(to_hinge)} s after the first sample); the 2-DoF elbow model elsewhere"
     )
 
