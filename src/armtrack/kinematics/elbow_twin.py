@@ -153,9 +153,6 @@ def twin_is_better(
     return hypothesis_costs(t, q_u, q_f, gyr_u, gyr_f, acc_u, acc_f, delta, j1, j2, c).twin_wins
 
 
-
-
-
 def _joint_acc(
     acc: FloatArray, gyr: FloatArray, t: FloatArray, r: FloatArray, sel: NDArray[np.intp]
 ) -> FloatArray:
