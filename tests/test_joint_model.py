@@ -55,3 +55,38 @@ def test_unexplained_rate_of_the_right_model_is_zero():
     assert r_2 < 0.02
     wrong = unexplained_rate_rms(s.q_u_true, s.q_f_true, s.gyr_u, s.gyr_f, perp, None)
     assert wrong > 0.1
+
+
+def test_identified_2dof_axes_that_are_confidently_wrong_give_way_to_the_hinge():
+    """A hinge with a random axis, plenty of upper-arm motion: the 2-DoF twist search finds
+    'identified' axes whose heading is far off (its priors assume Myo mounting); the check on the
+    most informative minute sees the hinge explain the motion better, and the whole recording is
+    corrected as a hinge. 150 s: the check runs on a one-minute block at the check rate."""
+    from armtrack.kinematics.elbow2dof import correct_heading_elbow_offline
+
+    for seconds in (60.0, 150.0):
+        s = make(seed=6, seconds=seconds, dt=0.02, dof=1)
+        elbow = correct_heading_elbow_offline(s.t, s.q_u, s.q_f, s.gyr_u, s.gyr_f)
+        r = correct_heading_elbow_or_hinge(s.t, s.q_u, s.q_f, s.gyr_u, s.gyr_f)
+        late = s.t > 10
+        err_elbow = np.mean(rel_error_deg(s.q_u, elbow.q_world_from_forearm, s.q_u_true, s.q_f_true)[late])
+        err = np.mean(rel_error_deg(s.q_u, r.q_world_from_forearm, s.q_u_true, s.q_f_true)[late])
+        assert elbow.axes.excited and err_elbow > 10.0
+        assert r.model == "hinge" and "elbow axes: ok; the motion is a hinge" in r.note
+        assert err < 1.5
+
+
+def test_the_check_block_is_the_most_moving_minute():
+    from armtrack.kinematics.joint_model import CHECK_BLOCK_S, _check_block
+
+    t = np.arange(0.0, 300.0, 0.02)
+    q = np.tile([1.0, 0.0, 0.0, 0.0], (len(t), 1))
+    w_u = np.zeros((len(t), 3))
+    w_f = np.zeros((len(t), 3))
+    busy = (t >= 170.0) & (t < 230.0)
+    w_f[busy, 1] = 2.0 * np.sin(t[busy])
+    block = _check_block(t, q, q, w_u, w_f)
+    assert (
+        abs(t[block.start] - 170.0) < 0.5 and abs((t[block.stop - 1] - t[block.start]) - CHECK_BLOCK_S) < 0.1
+    )
+    assert _check_block(t[:1000], q[:1000], q[:1000], w_u[:1000], w_f[:1000]) == range(1000)

@@ -32,6 +32,7 @@ meant as a starting guess that :func:`armtrack.kinematics.heading.correct_headin
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -94,11 +95,17 @@ def _unit(v: ArrayLike) -> FloatArray:
     return v / n
 
 
+def _cross3(a: FloatArray, b: FloatArray) -> FloatArray:
+    """``a x b`` for two 3-vectors (``np.cross``'s arithmetic without its per-call overhead)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def _tangent_basis(j: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Two unit vectors perpendicular to ``j`` and to each other."""
     helper = np.array([1.0, 0.0, 0.0]) if abs(j[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    b1 = _unit(np.cross(j, helper))
-    return b1, np.cross(j, b1)
+    c = _cross3(j, helper)
+    b1 = c / math.sqrt(float(c @ c))
+    return b1, _cross3(j, b1)
 
 
 def _cross_norm_and_grad(w: FloatArray, j: FloatArray, b1: FloatArray, b2: FloatArray, ww: FloatArray):

@@ -9,9 +9,9 @@ motion that tells its flexion axis apart: when the forearm does not rotate about
 2-DoF twist search is ambiguous by construction (every pronation axis fits a hinge), and a heading
 taken from an arbitrary one of the candidates can be far off (OpenAXES circle-150, a robot hinge:
 41 deg). The same motion is then exactly a hinge, which the 1-DoF model (one axis in both frames)
-does identify. :func:`correct_heading_elbow_or_hinge` therefore runs the 2-DoF correction and, only
-when its axes are *not* identified, the hinge correction, and compares how well each corrected result
-explains the measured relative angular velocity ``w_rel = R(q_upper_from_forearm) w_f - w_u`` (upper
+does identify. :func:`correct_heading_elbow_or_hinge` therefore runs the 2-DoF correction and the
+hinge correction, and compares how well each corrected result explains the measured relative angular
+velocity ``w_rel = R(q_upper_from_forearm) w_f - w_u`` (upper
 frame, moving samples): the 2-DoF model allows ``w_rel`` in the plane of ``j1`` and ``R j2``, the hinge
 only along ``j_u``; the rms of the rest is each model's residual (rad/s, :func:`unexplained_rate_rms`).
 The hinge's residual has two components (perpendicular to a line), the 2-DoF's one (normal to a plane),
@@ -24,6 +24,13 @@ alone 1.5 / 41 / 1.9 deg, the selection 1.1 / 1.1 / 1.0). Otherwise the 2-DoF re
 warning (a Myo forearm that flexes without pronating: the 2-DoF prior of the pronation axis along the
 band's x still gives the right answer there). Which model was
 used, and both residuals, are reported (``model``, ``note``).
+
+When the 2-DoF axes *are* identified the comparison is first made on the recording's most informative
+minute only (:data:`CHECK_BLOCK_S`, at :data:`CHECK_RATE_HZ`; the hinge smoother is the costly part), and
+on the whole recording only when that minute says hinge: identified 2-DoF axes can be confidently wrong
+where the bands do not sit like Myos (synthetic hinges with random axes: 17.9 deg -> 0.6; a real
+two-IMU recording of shoulder abduction with the elbow locked, 2-DoF elbow angle 91 deg, the hinge
+9.6, as the online choice and ``--joint hinge`` give). Every simulated Myo motion keeps the 2-DoF model.
 
 Known limit: the 2-DoF fit assumes the forearm band's x axis lies along the forearm (the Myo's, the
 prior of its pronation axis). IMUs strapped otherwise on a joint that moves as a hinge can make the
@@ -87,24 +94,52 @@ def correct_heading_elbow_or_hinge(
     elbow = correct_heading_elbow_offline(
         t, q_world_from_upper, q_world_from_forearm, gyr_upper, gyr_forearm, acc_upper, acc_forearm
     )
+    tt = np.asarray(t, dtype=float)
+    q_u = np.asarray(q_world_from_upper, dtype=float)
+    w_u, w_f = np.asarray(gyr_upper, dtype=float), np.asarray(gyr_forearm, dtype=float)
     if elbow.axes.excited:
-        return ElbowOrHingeCorrection(
-            elbow.q_world_from_forearm, elbow.delta_rad, "elbow", elbow.axes, None, "", elbow.axes_moves
+        block = _check_block(tt, q_u, elbow.q_world_from_forearm, w_u, w_f)
+        b = slice(block.start, block.stop, _stride(tt, CHECK_RATE_HZ))
+        acc_b = (
+            (None, None)
+            if acc_upper is None or acc_forearm is None
+            else (np.asarray(acc_upper, dtype=float)[b], np.asarray(acc_forearm, dtype=float)[b])
         )
-    hinge = correct_heading_offline(
-        t,
-        q_world_from_upper,
-        q_world_from_forearm,
-        gyr_upper,
-        gyr_forearm,
-        acc_upper,
-        acc_forearm,
-        dof=1,
+        hinge_b = correct_heading_offline(
+            tt[b], q_u[b], np.asarray(q_world_from_forearm, dtype=float)[b], w_u[b], w_f[b], *acc_b, dof=1
+        )
+        hb = hinge_b.axes
+        assert isinstance(hb, HingeAxes)
+        r_e = unexplained_rate_rms(
+            q_u[b],
+            elbow.q_world_from_forearm[b],
+            w_u[b],
+            w_f[b],
+            elbow.axes.flexion_upper,
+            elbow.axes.pronation_forearm,
+        )
+        r_h = unexplained_rate_rms(q_u[b], hinge_b.q_world_from_forearm, w_u[b], w_f[b], hb.j_upper, None)
+        if not (hb.excited and r_h**2 <= 2.0 * r_e**2):
+            return ElbowOrHingeCorrection(
+                elbow.q_world_from_forearm, elbow.delta_rad, "elbow", elbow.axes, None, "", elbow.axes_moves
+            )
+    whole = elbow.axes.excited and block.stop - block.start == len(tt) and b.step == 1
+    hinge = (
+        hinge_b
+        if whole
+        else correct_heading_offline(
+            t,
+            q_world_from_upper,
+            q_world_from_forearm,
+            gyr_upper,
+            gyr_forearm,
+            acc_upper,
+            acc_forearm,
+            dof=1,
+        )
     )
     ha = hinge.axes
     assert isinstance(ha, HingeAxes)
-    q_u = np.asarray(q_world_from_upper, dtype=float)
-    w_u, w_f = np.asarray(gyr_upper, dtype=float), np.asarray(gyr_forearm, dtype=float)
     r_elbow = unexplained_rate_rms(
         q_u, elbow.q_world_from_forearm, w_u, w_f, elbow.axes.flexion_upper, elbow.axes.pronation_forearm
     )
@@ -124,6 +159,29 @@ def correct_heading_elbow_or_hinge(
     return ElbowOrHingeCorrection(
         elbow.q_world_from_forearm, elbow.delta_rad, "elbow", elbow.axes, ha, note, elbow.axes_moves
     )
+
+
+def _stride(t: FloatArray, rate_hz: float) -> int:
+    """Sample step that brings ``t``'s rate down to at most about ``rate_hz``."""
+    return max(1, round(1.0 / (rate_hz * float(np.median(np.diff(t)))))) if len(t) > 1 else 1
+
+
+def _check_block(t: FloatArray, q_u: FloatArray, q_f: FloatArray, w_u: FloatArray, w_f: FloatArray) -> range:
+    """Samples of the recording's most informative :data:`CHECK_BLOCK_S` (all of a shorter one): the
+    block with the largest mean squared relative rate of the 2-DoF result (sampled at ~5 Hz)."""
+    n = len(t)
+    if n < 2 or t[-1] - t[0] <= CHECK_BLOCK_S:
+        return range(n)
+    step = max(1, round(0.2 / float(np.median(np.diff(t)))))
+    idx = np.arange(0, n, step)
+    q_uf = qmult(qconj(q_u[idx]), q_f[idx])
+    rel2 = np.sum((qrotate(q_uf, w_f[idx]) - w_u[idx]) ** 2, axis=1)
+    c = np.concatenate([[0.0], np.cumsum(rel2)])
+    ends = np.searchsorted(t[idx], t[idx] + CHECK_BLOCK_S)
+    score = (c[ends] - c[: len(idx)]) / np.maximum(ends - np.arange(len(idx)), 1)
+    score[t[idx] + CHECK_BLOCK_S > t[-1]] = -1.0  # whole blocks only
+    start = int(idx[int(np.argmax(score))])
+    return range(start, int(np.searchsorted(t, t[start] + CHECK_BLOCK_S)))
 
 
 def unexplained_rate_rms(
@@ -157,6 +215,16 @@ def unexplained_rate_rms(
     n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-9)
     e = np.sum(w_rel * n, axis=1)
     return float(np.sqrt(np.mean(e[moving] ** 2)))
+
+
+#: With identified 2-DoF axes the hinge is still checked, on the recording's most informative minute
+#: (:func:`_check_block`; the whole of a shorter recording): identified 2-DoF axes can be confidently
+#: wrong where the bands do not sit like Myos (a real locked elbow in shoulder abduction: 2-DoF 91 deg
+#: elbow angle, the hinge 9.6). The bound keeps the check's cost to one minute of the hinge smoother
+#: (~0.1 s) whatever the recording's length; only when it says hinge is the whole recording compared.
+CHECK_BLOCK_S = 60.0
+#: ... at most this rate (the arm's motion is below 5 Hz; the check's cost scales with its samples).
+CHECK_RATE_HZ = 12.5
 
 
 # ------------------------------------------------------------------------------------------------ online
