@@ -55,7 +55,9 @@ MIN_GAP = 9.0
 class TwinCosts:
     """Robust costs (sums of Huber-capped squared normalised residuals) of ``(delta, c)`` ("keep") and
     of its twin ``(delta + pi, -c)``: the 2-DoF gyroscope residuals and the joint-centre residuals.
-    A part is nan when it could not be computed (too little motion, no joint-centre fit)."""
+    A part is nan when it could not be computed (too little motion, no joint-centre fit); the
+    joint-centre parts are 0 when the gyroscope parts differ by more than they could (outside planar
+    motion: the twin's gyroscope cost alone is far larger)."""
 
     gyro_keep: float
     gyro_twin: float
@@ -102,10 +104,11 @@ def hypothesis_costs(
     """
     nan = float("nan")
     n = len(t)
-    moving = (np.linalg.norm(gyr_u, axis=1) > MOVING_RATE_RAD_S) | (
-        np.linalg.norm(gyr_f, axis=1) > MOVING_RATE_RAD_S
+    cand = np.arange(0, n, max(1, n // (4 * MAX_SAMPLES)))  # a long recording: every k-th sample
+    moving = (np.linalg.norm(gyr_u[cand], axis=1) > MOVING_RATE_RAD_S) | (
+        np.linalg.norm(gyr_f[cand], axis=1) > MOVING_RATE_RAD_S
     )
-    sel = np.flatnonzero(moving)
+    sel = cand[moving]
     if n < 3 or len(sel) < MIN_MOVING:
         return TwinCosts(nan, nan, nan, nan)
     if len(sel) > MAX_SAMPLES:
@@ -120,7 +123,10 @@ def hypothesis_costs(
         return float(np.minimum((r / sig) ** 2, k2).sum())
 
     g_keep, g_twin = gyro(d, c), gyro(d + np.pi, -c)
-    jc = estimate_joint_centre(acc_u, gyr_u, acc_f, gyr_f, float(np.median(np.diff(t))))
+    if abs(g_twin - g_keep) > k2 * len(sel):
+        # each sample's joint-centre cost is capped at k2: the accelerations cannot change the verdict
+        return TwinCosts(g_keep, g_twin, 0.0, 0.0)
+    jc = estimate_joint_centre(acc_u, gyr_u, acc_f, gyr_f, float(np.median(np.diff(t))), candidates=cand)
     if not np.isfinite(jc.residual_rms_m_s2):
         return TwinCosts(g_keep, g_twin, nan, nan)
     b_u = qrotate(q_u[sel], _joint_acc(acc_u, gyr_u, t, jc.r_upper, sel))

@@ -117,8 +117,13 @@ def estimate_joint_centre(
     dt_s: float,
     j_upper: ArrayLike | None = None,
     j_forearm: ArrayLike | None = None,
+    candidates: NDArray[np.intp] | None = None,
 ) -> JointCentre:
-    """Joint-centre positions ``r_upper``, ``r_forearm`` (m) from any motion (see module docstring)."""
+    """Joint-centre positions ``r_upper``, ``r_forearm`` (m) from any motion (see module docstring).
+
+    ``candidates``: sample indices the fit may use (default all); angular accelerations still come
+    from each sample's neighbours in the full series.
+    """
     a_u = _check("acc_upper_m_s2", acc_upper_m_s2)
     n = len(a_u)
     w_u = _check("gyr_upper_rad_s", gyr_upper_rad_s, n)
@@ -126,9 +131,11 @@ def estimate_joint_centre(
     w_f = _check("gyr_forearm_rad_s", gyr_forearm_rad_s, n)
     if not dt_s > 0:
         raise ValueError(f"dt_s must be positive, got {dt_s}")
-    sel = np.flatnonzero(
-        (np.linalg.norm(w_u, axis=1) > MIN_RATE_RAD_S) | (np.linalg.norm(w_f, axis=1) > MIN_RATE_RAD_S)
-    )
+    cand = np.arange(n) if candidates is None else np.asarray(candidates, dtype=np.intp)
+    sel = cand[
+        (np.linalg.norm(w_u[cand], axis=1) > MIN_RATE_RAD_S)
+        | (np.linalg.norm(w_f[cand], axis=1) > MIN_RATE_RAD_S)
+    ]
     if len(sel) < 50:
         z = np.zeros(3)
         return JointCentre(z, z.copy(), float("nan"), len(sel), f"too little rotation ({len(sel)} samples)")

@@ -25,9 +25,12 @@ warning (a Myo forearm that flexes without pronating: the 2-DoF prior of the pro
 band's x still gives the right answer there). Which model was
 used, and both residuals, are reported (``model``, ``note``).
 
-When the 2-DoF axes *are* identified the comparison is first made on the recording's most informative
-minute only (:data:`CHECK_BLOCK_S`, at :data:`CHECK_RATE_HZ`; the hinge smoother is the costly part), and
-on the whole recording only when that minute says hinge: identified 2-DoF axes can be confidently wrong
+When the 2-DoF axes *are* identified, the 2-DoF result is first checked on the recording's most
+informative minute (:data:`CHECK_BLOCK_S`, at :data:`CHECK_RATE_HZ`): where it explains that minute's
+relative rate within its own noise model (mean squared normalised residual <= 1; every simulated
+motion, rigid or soft: <= 0.14) there is nothing to check; otherwise the hinge is compared on that
+minute (the hinge smoother is the costly part), and on the whole recording only when the minute says
+hinge: identified 2-DoF axes can be confidently wrong
 where the bands do not sit like Myos (synthetic hinges with random axes: 17.9 deg -> 0.6; a real
 two-IMU recording of shoulder abduction with the elbow locked, 2-DoF elbow angle 91 deg, the hinge
 9.6, as the online choice and ``--joint hinge`` give). Every simulated Myo motion keeps the 2-DoF model.
@@ -49,6 +52,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from armtrack.core.arrays import check_series
 from armtrack.core.quat import qconj, qmult, qrotate, turn_heading
+from armtrack.kinematics import elbow2dof_model as em
 from armtrack.kinematics import heading_model as hm
 from armtrack.kinematics.axis import MOVING_RATE_RAD_S, HingeAxes
 from armtrack.kinematics.elbow2dof import (
@@ -100,6 +104,17 @@ def correct_heading_elbow_or_hinge(
     if elbow.axes.excited:
         block = _check_block(tt, q_u, elbow.q_world_from_forearm, w_u, w_f)
         b = slice(block.start, block.stop, _stride(tt, CHECK_RATE_HZ))
+        ea = elbow.axes
+        if (
+            _normalised_2dof_residual(
+                q_u[b], elbow.q_world_from_forearm[b], w_u[b], w_f[b], ea.flexion_upper, ea.pronation_forearm
+            )
+            <= 1.0
+        ):
+            # the 2-DoF result explains that minute within its noise model: nothing to check
+            return ElbowOrHingeCorrection(
+                elbow.q_world_from_forearm, elbow.delta_rad, "elbow", elbow.axes, None, "", elbow.axes_moves
+            )
         acc_b = (
             (None, None)
             if acc_upper is None or acc_forearm is None
@@ -182,6 +197,34 @@ def _check_block(t: FloatArray, q_u: FloatArray, q_f: FloatArray, w_u: FloatArra
     score[t[idx] + CHECK_BLOCK_S > t[-1]] = -1.0  # whole blocks only
     start = int(idx[int(np.argmax(score))])
     return range(start, int(np.searchsorted(t, t[start] + CHECK_BLOCK_S)))
+
+
+def _normalised_2dof_residual(
+    q_u: FloatArray, q_f: FloatArray, w_u: FloatArray, w_f: FloatArray, j1: ArrayLike, j2: ArrayLike
+) -> float:
+    """Mean squared 2-DoF gyro residual (the plane normal's part of ``w_rel``, as
+    :func:`unexplained_rate_rms`) in units of its noise model's variance
+    (:func:`armtrack.kinematics.elbow2dof_model.sigmas`): ~1 or less where the model holds; nan without
+    moving samples."""
+    e, moving = _plane_residual(q_u, q_f, w_u, w_f, j1, j2)
+    if not moving.any():
+        return float("nan")
+    sig = em.sigmas(w_u, w_f)[:, 0]
+    return float(np.mean((e[moving] / sig[moving]) ** 2))
+
+
+def _plane_residual(q_u, q_f, w_u, w_f, j1, j2) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """Per-sample 2-DoF residual (rad/s) and the moving mask (see :func:`unexplained_rate_rms`)."""
+    q_uf = qmult(qconj(q_u), q_f)
+    w_rel = qrotate(q_uf, w_f) - w_u
+    moving = (np.linalg.norm(w_u, axis=1) > MOVING_RATE_RAD_S) | (
+        np.linalg.norm(w_f, axis=1) > MOVING_RATE_RAD_S
+    )
+    a1 = np.asarray(j1, dtype=float)
+    a1 = a1 / np.linalg.norm(a1)
+    n = np.cross(a1, qrotate(q_uf, np.asarray(j2, dtype=float)))
+    n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-9)
+    return np.sum(w_rel * n, axis=1), moving
 
 
 def unexplained_rate_rms(
