@@ -57,12 +57,18 @@ from armtrack.kinematics import heading_model as hm
 from armtrack.kinematics.axis import MOVING_RATE_RAD_S, HingeAxes
 from armtrack.kinematics.elbow2dof import (
     Elbow2DofAxes,
+    ElbowHeadingCorrection,
     OnlineElbowHeadingCorrector,
     correct_heading_elbow_offline,
 )
-from armtrack.kinematics.heading import OnlineHeadingCorrector, correct_heading_offline
+from armtrack.kinematics.heading import HeadingCorrection, OnlineHeadingCorrector, correct_heading_offline
 
 FloatArray = NDArray[np.float64]
+
+
+#: The hinge is taken when ``r_hinge^2 <= HINGE_RATIO * r_2dof^2`` (module docstring: two constrained
+#: components against one), offline and online.
+HINGE_RATIO = 2.0
 
 
 @dataclass
@@ -99,60 +105,21 @@ def correct_heading_elbow_or_hinge(
         t, q_world_from_upper, q_world_from_forearm, gyr_upper, gyr_forearm, acc_upper, acc_forearm
     )
     tt = np.asarray(t, dtype=float)
-    q_u = np.asarray(q_world_from_upper, dtype=float)
+    q_u, q_f = np.asarray(q_world_from_upper, dtype=float), np.asarray(q_world_from_forearm, dtype=float)
     w_u, w_f = np.asarray(gyr_upper, dtype=float), np.asarray(gyr_forearm, dtype=float)
-    if elbow.axes.excited:
-        block = _check_block(tt, q_u, elbow.q_world_from_forearm, w_u, w_f)
-        b = slice(block.start, block.stop, _stride(tt, CHECK_RATE_HZ))
-        ea = elbow.axes
-        if (
-            _normalised_2dof_residual(
-                q_u[b], elbow.q_world_from_forearm[b], w_u[b], w_f[b], ea.flexion_upper, ea.pronation_forearm
-            )
-            <= 1.0
-        ):
-            # the 2-DoF result explains that minute within its noise model: nothing to check
-            return ElbowOrHingeCorrection(
-                elbow.q_world_from_forearm, elbow.delta_rad, "elbow", elbow.axes, None, "", elbow.axes_moves
-            )
-        acc_b = (
-            (None, None)
-            if acc_upper is None or acc_forearm is None
-            else (np.asarray(acc_upper, dtype=float)[b], np.asarray(acc_forearm, dtype=float)[b])
-        )
-        hinge_b = correct_heading_offline(
-            tt[b], q_u[b], np.asarray(q_world_from_forearm, dtype=float)[b], w_u[b], w_f[b], *acc_b, dof=1
-        )
-        hb = hinge_b.axes
-        assert isinstance(hb, HingeAxes)
-        r_e = unexplained_rate_rms(
-            q_u[b],
-            elbow.q_world_from_forearm[b],
-            w_u[b],
-            w_f[b],
-            elbow.axes.flexion_upper,
-            elbow.axes.pronation_forearm,
-        )
-        r_h = unexplained_rate_rms(q_u[b], hinge_b.q_world_from_forearm, w_u[b], w_f[b], hb.j_upper, None)
-        if not (hb.excited and r_h**2 <= 2.0 * r_e**2):
-            return ElbowOrHingeCorrection(
-                elbow.q_world_from_forearm, elbow.delta_rad, "elbow", elbow.axes, None, "", elbow.axes_moves
-            )
-    whole = elbow.axes.excited and block.stop - block.start == len(tt) and b.step == 1
-    hinge = (
-        hinge_b
-        if whole
-        else correct_heading_offline(
-            t,
-            q_world_from_upper,
-            q_world_from_forearm,
-            gyr_upper,
-            gyr_forearm,
-            acc_upper,
-            acc_forearm,
-            dof=1,
-        )
+    acc = (
+        None if acc_upper is None or acc_forearm is None else (np.asarray(acc_upper), np.asarray(acc_forearm))
     )
+    hinge: HeadingCorrection | None = None
+    if elbow.axes.excited:
+        found = _hinge_on_check_minute(tt, q_u, q_f, w_u, w_f, acc, elbow)
+        if found is None:
+            return _elbow_kept(elbow, None, "")
+        hinge, whole = found
+        if not whole:
+            hinge = None
+    if hinge is None:
+        hinge = correct_heading_offline(tt, q_u, q_f, w_u, w_f, *(acc or (None, None)), dof=1)
     ha = hinge.axes
     assert isinstance(ha, HingeAxes)
     r_elbow = unexplained_rate_rms(
@@ -160,7 +127,7 @@ def correct_heading_elbow_or_hinge(
     )
     r_hinge = unexplained_rate_rms(q_u, hinge.q_world_from_forearm, w_u, w_f, ha.j_upper, None)
     figures = f"unexplained relative rate: hinge {r_hinge:.3f}, 2-DoF {r_elbow:.3f} rad/s rms"
-    if r_hinge**2 <= 2.0 * r_elbow**2:
+    if r_hinge**2 <= HINGE_RATIO * r_elbow**2:
         note = (
             f"elbow axes: {elbow.axes.message}; the motion is a hinge ({figures}): hinge heading"
             " correction used"
@@ -170,10 +137,44 @@ def correct_heading_elbow_or_hinge(
         return ElbowOrHingeCorrection(
             hinge.q_world_from_forearm, hinge.delta_rad, "hinge", elbow.axes, ha, note
         )
-    note = f"elbow axes: {elbow.axes.message}; 2-DoF result kept ({figures})"
+    return _elbow_kept(elbow, ha, f"elbow axes: {elbow.axes.message}; 2-DoF result kept ({figures})")
+
+
+def _elbow_kept(
+    elbow: ElbowHeadingCorrection, hinge_axes: HingeAxes | None, note: str
+) -> ElbowOrHingeCorrection:
     return ElbowOrHingeCorrection(
-        elbow.q_world_from_forearm, elbow.delta_rad, "elbow", elbow.axes, ha, note, elbow.axes_moves
+        elbow.q_world_from_forearm, elbow.delta_rad, "elbow", elbow.axes, hinge_axes, note, elbow.axes_moves
     )
+
+
+def _hinge_on_check_minute(
+    t: FloatArray,
+    q_u: FloatArray,
+    q_f: FloatArray,
+    w_u: FloatArray,
+    w_f: FloatArray,
+    acc: tuple[NDArray[np.float64], NDArray[np.float64]] | None,
+    elbow: ElbowHeadingCorrection,
+) -> tuple[HeadingCorrection, bool] | None:
+    """The check of identified 2-DoF axes (module docstring) on the most informative minute: None when
+    the 2-DoF result stands; else the hinge correction of that minute, and whether that minute is the
+    whole recording at its own rate (then it is the hinge correction of the recording)."""
+    block = _check_block(t, q_u, elbow.q_world_from_forearm, w_u, w_f)
+    b = slice(block.start, block.stop, _stride(t, CHECK_RATE_HZ))
+    j1, j2 = elbow.axes.flexion_upper, elbow.axes.pronation_forearm
+    q_fe = elbow.q_world_from_forearm[b]
+    if _normalised_2dof_residual(q_u[b], q_fe, w_u[b], w_f[b], j1, j2) <= 1.0:
+        return None  # the 2-DoF result explains that minute within its noise model
+    acc_b = (None, None) if acc is None else (acc[0][b], acc[1][b])
+    hinge = correct_heading_offline(t[b], q_u[b], q_f[b], w_u[b], w_f[b], *acc_b, dof=1)
+    ha = hinge.axes
+    assert isinstance(ha, HingeAxes)
+    r_e = unexplained_rate_rms(q_u[b], q_fe, w_u[b], w_f[b], j1, j2)
+    r_h = unexplained_rate_rms(q_u[b], hinge.q_world_from_forearm, w_u[b], w_f[b], ha.j_upper, None)
+    if not (ha.excited and r_h**2 <= HINGE_RATIO * r_e**2):
+        return None
+    return hinge, block == range(len(t)) and b.step == 1
 
 
 def _stride(t: FloatArray, rate_hz: float) -> int:
@@ -206,15 +207,16 @@ def _normalised_2dof_residual(
     :func:`unexplained_rate_rms`) in units of its noise model's variance
     (:func:`armtrack.kinematics.elbow2dof_model.sigmas`): ~1 or less where the model holds; nan without
     moving samples."""
-    e, moving = _plane_residual(q_u, q_f, w_u, w_f, j1, j2)
+    e2, moving = _model_residual2(q_u, q_f, w_u, w_f, j1, j2)
     if not moving.any():
         return float("nan")
     sig = em.sigmas(w_u, w_f)[:, 0]
-    return float(np.mean((e[moving] / sig[moving]) ** 2))
+    return float(np.mean(e2[moving] / sig[moving] ** 2))
 
 
-def _plane_residual(q_u, q_f, w_u, w_f, j1, j2) -> tuple[FloatArray, NDArray[np.bool_]]:
-    """Per-sample 2-DoF residual (rad/s) and the moving mask (see :func:`unexplained_rate_rms`)."""
+def _model_residual2(q_u, q_f, w_u, w_f, j1, j2) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """Per-sample squared residual of a joint model ((rad/s)^2, summed over its components) and the
+    moving mask (see :func:`unexplained_rate_rms`)."""
     q_uf = qmult(qconj(q_u), q_f)
     w_rel = qrotate(q_uf, w_f) - w_u
     moving = (np.linalg.norm(w_u, axis=1) > MOVING_RATE_RAD_S) | (
@@ -222,9 +224,12 @@ def _plane_residual(q_u, q_f, w_u, w_f, j1, j2) -> tuple[FloatArray, NDArray[np.
     )
     a1 = np.asarray(j1, dtype=float)
     a1 = a1 / np.linalg.norm(a1)
+    if j2 is None:
+        e = w_rel - np.outer(w_rel @ a1, a1)
+        return np.sum(e**2, axis=1), moving
     n = np.cross(a1, qrotate(q_uf, np.asarray(j2, dtype=float)))
     n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-9)
-    return np.sum(w_rel * n, axis=1), moving
+    return np.sum(w_rel * n, axis=1) ** 2, moving
 
 
 def unexplained_rate_rms(
@@ -242,22 +247,12 @@ def unexplained_rate_rms(
     ``axis_upper`` (flexion, upper frame) and ``R axis_forearm`` (pronation, mapped to the upper frame).
     ``nan`` without moving samples.
     """
-    q_uf = qmult(qconj(q_world_from_upper), q_world_from_forearm)
-    w_rel = qrotate(q_uf, gyr_forearm) - gyr_upper
-    moving = (np.linalg.norm(gyr_upper, axis=1) > MOVING_RATE_RAD_S) | (
-        np.linalg.norm(gyr_forearm, axis=1) > MOVING_RATE_RAD_S
+    e2, moving = _model_residual2(
+        q_world_from_upper, q_world_from_forearm, gyr_upper, gyr_forearm, axis_upper, axis_forearm
     )
     if not moving.any():
         return float("nan")
-    j1 = np.asarray(axis_upper, dtype=float)
-    j1 = j1 / np.linalg.norm(j1)
-    if axis_forearm is None:
-        e = w_rel - np.outer(w_rel @ j1, j1)
-        return float(np.sqrt(np.mean(np.sum(e[moving] ** 2, axis=1))))
-    n = np.cross(j1, qrotate(q_uf, np.asarray(axis_forearm, dtype=float)))
-    n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-9)
-    e = np.sum(w_rel * n, axis=1)
-    return float(np.sqrt(np.mean(e[moving] ** 2)))
+    return float(np.sqrt(np.mean(e2[moving])))
 
 
 #: With identified 2-DoF axes the hinge is still checked, on the recording's most informative minute
@@ -278,9 +273,6 @@ CHECK_RATE_HZ = 12.5
 CHOICE_WINDOW_S = 60.0
 CHOICE_RATE_HZ = 25.0
 CHOICE_EVERY_S = 5.0
-#: The hinge is taken when ``r_hinge^2 <= HINGE_RATIO * r_2dof^2`` (module docstring: two constrained
-#: components against one), the offline rule.
-HINGE_RATIO = 2.0
 
 
 class OnlineElbowOrHingeCorrector:
