@@ -89,3 +89,27 @@ def test_the_live_corrector_uses_the_choice():
         assert "hinge model" in bg.status
     finally:
         bg.close()
+
+
+@pytest.mark.parametrize("which", ["hinge", "elbow", "choice"])
+def test_every_online_stage_checks_its_arrays_the_same_way(which):
+    """The three causal correctors share one array runner (kinematics.online_stage)."""
+    from armtrack.kinematics.heading import OnlineHeadingCorrector
+
+    stage = {
+        "hinge": lambda: OnlineHeadingCorrector(0.02, dof=1),
+        "elbow": lambda: OnlineElbowHeadingCorrector(0.02),
+        "choice": lambda: OnlineElbowOrHingeCorrector(0.02),
+    }[which]()
+    q = np.tile([1.0, 0.0, 0.0, 0.0], (5, 1))
+    w = np.zeros((5, 3))
+    with pytest.raises(ValueError, match=r"t must have shape \(5,\)"):
+        stage.process(q, q, w, w, t=np.arange(4.0))
+    with pytest.raises(ValueError, match="q_world_from_forearm must have shape"):
+        stage.process(q, q[:, :3], w, w)
+    g = np.tile([0.0, 0.0, 9.81], (5, 1))
+    bad = g.copy()
+    bad[3, 0] = np.inf
+    with pytest.raises(ValueError, match="acc_forearm has non-finite values at sample 3"):
+        stage.process(q, q, w, w, g, bad)
+    np.testing.assert_allclose(stage.process(q, q, w, w, t=np.arange(5.0) * 0.02), q)

@@ -56,9 +56,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         choices=("elbow", "hinge"),
         default="elbow",
         help="joint model for the heading-drift correction: elbow = flexion + pronation (2 DoF, "
-        "a forearm-worn band; default; offline it falls back to the hinge where the motion does not "
-        "identify the 2 DoF and a hinge explains it better, and says so), hinge = 1 DoF (IMUs not worn "
-        "like a Myo on a joint that moves as a hinge)",
+        "a forearm-worn band; default; where a hinge explains the motion better it is used instead, "
+        "and a note says so: offline for the recording, online for the stretches where the last "
+        "minute was a hinge), hinge = 1 DoF only (IMUs not worn like a Myo on a joint that moves as "
+        "a hinge)",
     )
     p.add_argument(
         "--no-heading-correction",

@@ -61,6 +61,7 @@ from armtrack.estimation.vqf_estimator import offline_orientation
 from armtrack.kinematics import elbow2dof_model as em
 from armtrack.kinematics import heading_model as hm
 from armtrack.kinematics.elbow_twin import hypothesis_costs, twin_is_better
+from armtrack.kinematics.online_stage import run_stage
 
 FloatArray = NDArray[np.float64]
 _NO_ACC = np.full(6, np.nan)
@@ -894,21 +895,13 @@ class OnlineElbowHeadingCorrector:
 
         With ``t`` the first sample's period is the constructor's ``dt_s``, later ones ``diff(t)``.
         """
-        n = len(np.asarray(q_world_from_upper))
-        q_u = _check("q_world_from_upper", q_world_from_upper, n, 4)
-        q_f = _check("q_world_from_forearm", q_world_from_forearm, n, 4)
-        g_u = _check("gyr_upper", gyr_upper, n, 3)
-        g_f = _check("gyr_forearm", gyr_forearm, n, 3)
-        acc = _accelerations(n, acc_upper, acc_forearm)
-        if t is None:
-            dts: list[float | None] = [None] * n
-        else:
-            tt = np.asarray(t, dtype=float)
-            if tt.shape != (n,):
-                raise ValueError(f"t must have shape ({n},), got {tt.shape}")
-            dts = [None, *np.diff(tt).tolist()]
-        out = np.empty((n, 4))
-        for i in range(n):
-            a_u, a_f = (None, None) if acc is None else (acc[i, :3], acc[i, 3:])
-            out[i] = self.update(q_u[i], q_f[i], g_u[i], g_f[i], a_u, a_f, dt_s=dts[i])
-        return out
+        return run_stage(
+            self.update,
+            q_world_from_upper,
+            q_world_from_forearm,
+            gyr_upper,
+            gyr_forearm,
+            acc_upper,
+            acc_forearm,
+            t,
+        )

@@ -71,6 +71,7 @@ from armtrack.kinematics.axis import (
     estimate_hinge_axes,
 )
 from armtrack.kinematics.joint_centre import estimate_joint_centre, joint_centre_acceleration
+from armtrack.kinematics.online_stage import run_stage
 
 FloatArray = NDArray[np.float64]
 
@@ -594,22 +595,13 @@ class OnlineHeadingCorrector:
         t: ArrayLike | None = None,
     ) -> FloatArray:
         """Arrays in (``(N, 4)`` quaternions, ``(N, 3)`` rates), corrected forearm ``(N, 4)`` out."""
-        q_u = np.asarray(q_world_from_upper, dtype=float)
-        n = len(q_u)
-        q_f = _check("q_world_from_forearm", q_world_from_forearm, n, 4)
-        q_u = _check("q_world_from_upper", q_u, n, 4)
-        gyr_u = _check("gyr_upper", gyr_upper, n, 3)
-        gyr_f = _check("gyr_forearm", gyr_forearm, n, 3)
-        if t is None:
-            dts = [None] * n
-        else:
-            tt = np.asarray(t, dtype=float)
-            dts = [None, *np.diff(tt).tolist()]
-        acc_u = None if acc_upper is None else _check("acc_upper", acc_upper, n, 3)
-        acc_f = None if acc_forearm is None else _check("acc_forearm", acc_forearm, n, 3)
-        out = np.empty((n, 4))
-        for i in range(n):
-            a_u = None if acc_u is None else acc_u[i]
-            a_f = None if acc_f is None else acc_f[i]
-            out[i] = self.update(q_u[i], q_f[i], gyr_u[i], gyr_f[i], a_u, a_f, dt_s=dts[i])
-        return out
+        return run_stage(
+            self.update,
+            q_world_from_upper,
+            q_world_from_forearm,
+            gyr_upper,
+            gyr_forearm,
+            acc_upper,
+            acc_forearm,
+            t,
+        )

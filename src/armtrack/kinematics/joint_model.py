@@ -50,7 +50,6 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from armtrack.core.arrays import check_series
 from armtrack.core.quat import qconj, qmult, qrotate, turn_heading
 from armtrack.kinematics import elbow2dof_model as em
 from armtrack.kinematics import heading_model as hm
@@ -62,6 +61,7 @@ from armtrack.kinematics.elbow2dof import (
     correct_heading_elbow_offline,
 )
 from armtrack.kinematics.heading import HeadingCorrection, OnlineHeadingCorrector, correct_heading_offline
+from armtrack.kinematics.online_stage import run_stage
 
 FloatArray = NDArray[np.float64]
 
@@ -426,29 +426,13 @@ class OnlineElbowOrHingeCorrector:
         """Arrays in (``(N, 4)`` quaternions, ``(N, 3)`` rates and accelerations, optional ``t`` (N,) s),
         corrected forearm ``(N, 4)`` out. With ``t`` the first sample's period is ``dt_s``, later ones
         ``diff(t)``."""
-        n = len(np.asarray(q_world_from_upper))
-        q_u = check_series("q_world_from_upper", q_world_from_upper, n, 4)
-        q_f = check_series("q_world_from_forearm", q_world_from_forearm, n, 4)
-        g_u = check_series("gyr_upper", gyr_upper, n, 3)
-        g_f = check_series("gyr_forearm", gyr_forearm, n, 3)
-        a_u = None if acc_upper is None else check_series("acc_upper", acc_upper, n, 3)
-        a_f = None if acc_forearm is None else check_series("acc_forearm", acc_forearm, n, 3)
-        if t is None:
-            dts: list[float | None] = [None] * n
-        else:
-            tt = np.asarray(t, dtype=float)
-            if tt.shape != (n,):
-                raise ValueError(f"t must have shape ({n},), got {tt.shape}")
-            dts = [None, *np.diff(tt).tolist()]
-        out = np.empty((n, 4))
-        for i in range(n):
-            out[i] = self.update(
-                q_u[i],
-                q_f[i],
-                g_u[i],
-                g_f[i],
-                None if a_u is None else a_u[i],
-                None if a_f is None else a_f[i],
-                dt_s=dts[i],
-            )
-        return out
+        return run_stage(
+            self.update,
+            q_world_from_upper,
+            q_world_from_forearm,
+            gyr_upper,
+            gyr_forearm,
+            acc_upper,
+            acc_forearm,
+            t,
+        )

@@ -1,0 +1,64 @@
+"""Running a per-sample online heading stage over whole arrays (``process`` of the online filters).
+
+Every causal heading corrector (:class:`armtrack.kinematics.heading.OnlineHeadingCorrector`,
+:class:`armtrack.kinematics.elbow2dof.OnlineElbowHeadingCorrector`,
+:class:`armtrack.kinematics.joint_model.OnlineElbowOrHingeCorrector`) has one ``update`` per sample
+pair: ``update(q_world_from_upper (4,), q_world_from_forearm (4,), gyr_upper (3,) rad/s, gyr_forearm,
+acc_upper (3,) m/s^2 or None, acc_forearm or None, dt_s) -> q_world_from_forearm corrected (4,)``.
+:func:`run_stage` checks the arrays once (naming the array and the first bad sample) and feeds them
+through it; with ``t`` (N,) s the first sample's period is the stage's own ``dt_s`` (``dt_s=None``),
+later ones ``diff(t)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from armtrack.core.arrays import check_series
+
+FloatArray = NDArray[np.float64]
+UpdateFn = Callable[..., FloatArray]
+
+
+def run_stage(
+    update: UpdateFn,
+    q_world_from_upper: ArrayLike,
+    q_world_from_forearm: ArrayLike,
+    gyr_upper: ArrayLike,
+    gyr_forearm: ArrayLike,
+    acc_upper: ArrayLike | None = None,
+    acc_forearm: ArrayLike | None = None,
+    t: ArrayLike | None = None,
+) -> FloatArray:
+    """``update`` on every sample pair of ``(N, 4)`` quaternions and ``(N, 3)`` rates (and optional
+    ``(N, 3)`` accelerations, ``t`` (N,) s); the corrected forearm orientations ``(N, 4)``."""
+    n = len(np.asarray(q_world_from_upper))
+    q_u = check_series("q_world_from_upper", q_world_from_upper, n, 4)
+    q_f = check_series("q_world_from_forearm", q_world_from_forearm, n, 4)
+    g_u = check_series("gyr_upper", gyr_upper, n, 3)
+    g_f = check_series("gyr_forearm", gyr_forearm, n, 3)
+    with_acc = acc_upper is not None and acc_forearm is not None
+    a_u = check_series("acc_upper", acc_upper, n, 3) if with_acc else None
+    a_f = check_series("acc_forearm", acc_forearm, n, 3) if with_acc else None
+    if t is None:
+        dts: list[float | None] = [None] * n
+    else:
+        tt = np.asarray(t, dtype=float)
+        if tt.shape != (n,):
+            raise ValueError(f"t must have shape ({n},), got {tt.shape}")
+        dts = [None, *np.diff(tt).tolist()]
+    out = np.empty((n, 4))
+    for i in range(n):
+        out[i] = update(
+            q_u[i],
+            q_f[i],
+            g_u[i],
+            g_f[i],
+            None if a_u is None else a_u[i],
+            None if a_f is None else a_f[i],
+            dts[i],
+        )
+    return out
