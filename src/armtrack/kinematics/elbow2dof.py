@@ -723,7 +723,7 @@ class OnlineElbowHeadingCorrector:
 
     ``update(q_u, q_f, gyr_u, gyr_f, acc_u, acc_f, dt_s)`` takes one sample of both sensors
     (``q_world_from_*`` (4,), rad/s, m/s^2; ``acc_*`` resolve each re-fit's mirror twin,
-    :func:`_resolve_twin_causal`, and may be None) and returns the corrected
+    :meth:`_resolve_twin`, and may be None) and returns the corrected
     ``q_world_from_forearm`` (4,); :meth:`process` does the same for ``(N, ·)`` arrays and returns
     ``(N, 4)``. :attr:`delta_rad` is the current heading offset, :attr:`axes` the current axes
     (None until the first estimate), :attr:`initialized` whether the correction has started.

@@ -291,10 +291,11 @@ class OnlineElbowOrHingeCorrector:
 
     Online, unlike offline, the comparison is made even when the 2-DoF axes are identified: the
     first fits of a short history can be confident and wrong (a real hinge with foam-mounted IMUs:
-    2-DoF alone 25.6 deg, this choice 7.8, the hinge filter alone 5.7). Before both filters have
-    started, the 2-DoF output is used only once its axes are identified (its unidentified first fits
-    can be far worse than no correction: 90-120 deg on two real hinges), else the hinge's, else the
-    forearm's own 6D heading.
+    2-DoF alone 25.6 deg, this choice 7.9, the hinge filter alone 5.7). Until the hinge filter has
+    started, the 2-DoF filter's output is used as soon as it has one (on a Myo arm its band priors
+    make its first fits right; on IMUs mounted otherwise these seconds can be far off, 90-120 deg on
+    two real hinges: what is left of the gap to ``--joint hinge`` there), else the forearm's own 6D
+    heading.
 
     Interface as the two filters: :meth:`update` (one sample) returns the corrected
     ``q_world_from_forearm`` (4,), :meth:`process` does arrays; :attr:`delta_rad` (rad) is the heading
@@ -364,7 +365,9 @@ class OnlineElbowOrHingeCorrector:
         self.elbow.update(q_u, q_f, g_u, g_f, acc_upper, acc_forearm, dt)
         self.hinge.update(q_u, q_f, g_u, g_f, acc_upper, acc_forearm, dt)
         if self._count % self._stride == 0:
-            self._buf.append((q_u, q_f, g_u, g_f, self.elbow.delta_rad, self.hinge.delta_rad))
+            self._buf.append(
+                (q_u.copy(), q_f.copy(), g_u.copy(), g_f.copy(), self.elbow.delta_rad, self.hinge.delta_rad)
+            )
         self._count += 1
         now = self._clock.elapsed_s or 0.0
         events = (self.elbow.initialized, self.hinge.initialized, id(self.elbow.axes), id(self.hinge.axes))
