@@ -41,8 +41,10 @@ sample is O(1) amortised, and so the axes follow a band that slides round the ar
 session (within about half a window of motion: the robust fit sides with the majority of the
 window). A re-fit whose window did not identify the axes (a long rest, motion that never turns the
 forearm) keeps the axes it has, unless they leave far more of the window's relative rate unexplained
-than the re-fit does (:data:`KEEP_UNEXPLAINED_RATIO`: then the data contradict them). Until the first
-estimate the output is uncorrected.
+than the re-fit does (:data:`KEEP_UNEXPLAINED_RATIO`: then the data contradict them). Each fit, offline
+and online, is checked against its mirror twin (``delta + pi``, the carrying cosine negated), which
+fits the gyroscopes as well in planar motion, by the joint centre's acceleration
+(:mod:`armtrack.kinematics.elbow_twin`). Until the first estimate the output is uncorrected.
 """
 
 from __future__ import annotations
