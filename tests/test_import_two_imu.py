@@ -112,3 +112,22 @@ def test_real_files(name: str, upper: int) -> None:
         # specific force maps to world up through the onboard quaternion (conventions converted right)
         up = qrotate(s.quat_wxyz, s.acc_m_s2)[:, 2]
         assert 8.5 < np.median(up) < 11.0
+
+
+@pytest.mark.parametrize("online", [False, True])
+def test_a_locked_elbow_in_shoulder_abduction_reads_straight(online: bool) -> None:
+    """data8: abduction from T-pose and back with the elbow straight, two IMUs not worn like Myos.
+    The 2-DoF model's identified-but-wrong axes gave a 91 deg elbow angle offline (87 online); the
+    hinge check offline and the elbow-or-hinge choice online take the hinge, which reads it straight
+    (and the calibration does not use the rejected 2-DoF axes)."""
+    from armtrack.pipeline.process import process_recording
+
+    p = DATA / "data8_onArmAbductionFromTposeAndBack.csv"
+    if not p.exists():
+        pytest.skip("shared data absent")
+    rec = import_two_imu_arm(p)
+    for s in rec.sensors.values():
+        s.quat_wxyz = None  # the default method: accelerometer and gyroscope only
+    res = process_recording(rec, online=online)
+    assert res.meta["heading_correction"] == "hinge", res.notes
+    assert np.median(res.columns["elbow_angle_deg"]) < 20.0

@@ -665,8 +665,8 @@ def _twin_costs_causal(t, q_u, q_f, gyr_u, gyr_f, acc: FloatArray, delta: FloatA
     heading is carried over to those orientations through each sensor's heading difference: with
     ``q_o = Rz(h) q`` per sensor, ``delta`` becomes ``delta + h_u - h_f``."""
     dt = float(np.median(np.diff(t)))
-    q_uo = offline_orientation(acc[:, :3], gyr_u, dt)
-    q_fo = offline_orientation(acc[:, 3:], gyr_f, dt)
+    q_uo = offline_orientation(acc[:, :3], gyr_u, dt, t=t)
+    q_fo = offline_orientation(acc[:, 3:], gyr_f, dt, t=t)
     d_off = delta + _z_twist(qmult(q_uo, qconj(q_u))) - _z_twist(qmult(q_fo, qconj(q_f)))
     j1, j2, c = _unit(axes.flexion_upper), _unit(axes.pronation_forearm), float(axes.carrying_cos)
     return hypothesis_costs(t, q_uo, q_fo, gyr_u, gyr_f, acc[:, :3], acc[:, 3:], d_off, j1, j2, c)

@@ -75,11 +75,12 @@ HINGE_RATIO = 2.0
 class ElbowOrHingeCorrection:
     """Result of :func:`correct_heading_elbow_or_hinge`.
 
-    ``model`` is ``"elbow"`` (2-DoF) or ``"hinge"``; ``elbow_axes`` the 2-DoF axes (identified or not,
-    for the calibration, which uses them only when identified); ``hinge_axes`` the hinge axes when the
-    hinge was tried (else None); ``note`` says what was done and why (empty when the 2-DoF axes were
-    identified); ``axes_moves`` where the 2-DoF correction found the flexion axis moved (a band slid),
-    ``(s since the first sample, deg)``, when the 2-DoF result is kept.
+    ``model`` is ``"elbow"`` (2-DoF) or ``"hinge"``; ``elbow_axes`` the 2-DoF axes (identified or not;
+    the pipeline's calibration uses them only when identified and kept); ``hinge_axes`` the hinge axes
+    when the hinge was tried (else None); ``note`` says what was done and why (empty when the
+    identified 2-DoF axes' result was kept without a whole-recording comparison); ``axes_moves`` where
+    the 2-DoF correction found the flexion axis moved (a band slid), ``(s since the first sample,
+    deg)``, when the 2-DoF result is kept.
     """
 
     q_world_from_forearm: FloatArray
@@ -325,8 +326,8 @@ class OnlineElbowOrHingeCorrector:
         self._clock = hm.StartClock()
         self._stride = max(1, round(1.0 / (CHOICE_RATE_HZ * self.dt_s)))
         self._count = 0
-        self._buf: deque[tuple[FloatArray, FloatArray, FloatArray, FloatArray, float, float]] = deque(
-            maxlen=max(10, round(CHOICE_WINDOW_S * CHOICE_RATE_HZ))
+        self._buf: deque[tuple[FloatArray, FloatArray, FloatArray, FloatArray, float, float, bool]] = deque(
+            maxlen=max(10, round(CHOICE_WINDOW_S / (self._stride * self.dt_s)))
         )
         self._next_s = CHOICE_EVERY_S
         self._events: tuple[object, ...] = ()
@@ -365,16 +366,25 @@ class OnlineElbowOrHingeCorrector:
         self.elbow.update(q_u, q_f, g_u, g_f, acc_upper, acc_forearm, dt)
         self.hinge.update(q_u, q_f, g_u, g_f, acc_upper, acc_forearm, dt)
         if self._count % self._stride == 0:
+            both = self.elbow.initialized and self.hinge.initialized
             self._buf.append(
-                (q_u.copy(), q_f.copy(), g_u.copy(), g_f.copy(), self.elbow.delta_rad, self.hinge.delta_rad)
+                (
+                    q_u.copy(),
+                    q_f.copy(),
+                    g_u.copy(),
+                    g_f.copy(),
+                    self.elbow.delta_rad,
+                    self.hinge.delta_rad,
+                    both,
+                )
             )
         self._count += 1
         now = self._clock.elapsed_s or 0.0
         events = (self.elbow.initialized, self.hinge.initialized, id(self.elbow.axes), id(self.hinge.axes))
         if now >= self._next_s or events != self._events:
             self._events = events
-            self._next_s = now + CHOICE_EVERY_S
-            self._choose()
+            # not decided yet (too few samples with both filters correcting): again at the next sample
+            self._next_s = now + CHOICE_EVERY_S if self._choose() else now
         model = self._model_in_use()
         if model != self.model:
             if model is not None:
@@ -400,13 +410,18 @@ class OnlineElbowOrHingeCorrector:
             return "elbow"
         return "hinge" if hinge_on else None
 
-    def _choose(self) -> None:
-        """The residual comparison on the buffered minute (module docstring); sets ``_choice``."""
+    def _choose(self) -> bool:
+        """The residual comparison on the buffered minute (class docstring); sets ``_choice``. False
+        when there was nothing to compare yet (both filters must be correcting)."""
         ea, ha = self.elbow.axes, self.hinge.axes
         if not (self.elbow.initialized and self.hinge.initialized) or ea is None or ha is None:
-            return
+            return True  # nothing to choose between: the model in use follows which filter runs
         assert isinstance(ha, HingeAxes)
-        cols = list(zip(*self._buf, strict=True))
+        # only the samples where both filters were correcting: before its start a filter's heading is
+        # the uncorrected one, which its axes were never meant to explain
+        cols = list(zip(*(b for b in self._buf if b[6]), strict=True))
+        if len(cols) == 0 or len(cols[0]) < 10:
+            return False
         q_u, q_f, w_u, w_f = (np.array(c) for c in cols[:4])
         d_e, d_h = np.array(cols[4]), np.array(cols[5])
         r_elbow = unexplained_rate_rms(
@@ -415,6 +430,7 @@ class OnlineElbowOrHingeCorrector:
         r_hinge = unexplained_rate_rms(q_u, turn_heading(q_f, d_h), w_u, w_f, ha.j_upper, None)
         if math.isfinite(r_elbow) and math.isfinite(r_hinge):
             self._choice = "hinge" if r_hinge**2 <= HINGE_RATIO * r_elbow**2 else "elbow"
+        return True
 
     def process(
         self,
