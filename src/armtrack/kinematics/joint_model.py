@@ -292,7 +292,7 @@ class OnlineElbowOrHingeCorrector:
 
     Online, unlike offline, the comparison is made even when the 2-DoF axes are identified: the
     first fits of a short history can be confident and wrong (a real hinge with foam-mounted IMUs:
-    2-DoF alone 25.6 deg, this choice 7.9, the hinge filter alone 5.7). Until the hinge filter has
+    2-DoF alone 25.6 deg, this choice 8.2, the hinge filter alone 5.7). Until the hinge filter has
     started, the 2-DoF filter's output is used as soon as it has one (on a Myo arm its band priors
     make its first fits right; on IMUs mounted otherwise these seconds can be far off, 90-120 deg on
     two real hinges: what is left of the gap to ``--joint hinge`` there), else the forearm's own 6D
