@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from armtrack.core.quat import qconj, qmult, qrotate, quat_from_axis_angle, quat_from_rotvec
 from armtrack.kinematics import elbow2dof_model as em
 from armtrack.kinematics.elbow2dof import OnlineElbowHeadingCorrector, correct_heading_elbow_offline
-from armtrack.kinematics.elbow_twin import TwinCosts, hypothesis_costs, twin_is_better
+from armtrack.kinematics.elbow_twin import TwinCosts, hypothesis_costs
 from armtrack.pipeline.process import _orientations, process_recording
 from armtrack.sources.simulator import simulate
 
@@ -89,7 +89,7 @@ def test_outside_planar_motion_the_twin_is_far_worse_and_is_kept_out():
     costs = hypothesis_costs(*args, *acc, r.delta_rad, *axes)
     assert costs.decided and costs.twin > 10 * costs.keep
     assert costs.gyro_twin > 10 * costs.gyro_keep  # the gyroscopes alone rule the twin out here
-    assert not twin_is_better(*args, *acc, r.delta_rad, *axes)
+    assert not costs.twin_wins
     np.testing.assert_allclose(r.delta_rad, correct_heading_elbow_offline(*args).delta_rad)
 
 
@@ -98,7 +98,7 @@ def test_without_enough_motion_there_is_no_verdict():
     n = len(args[0])
     costs = hypothesis_costs(*args, *acc, np.zeros(n), np.array([0, 0, 1.0]), np.array([1.0, 0, 0]), 0.1)
     assert not costs.decided and np.isnan(costs.keep) and np.isnan(costs.twin)
-    assert not twin_is_better(*args, *acc, np.zeros(n), np.array([0, 0, 1.0]), np.array([1.0, 0, 0]), 0.1)
+    assert not costs.twin_wins
 
 
 def test_a_tie_keeps_the_fit():

@@ -62,8 +62,8 @@ from armtrack.core.quat import heading_quat, qconj, qmult, qrotate, turn_heading
 from armtrack.estimation.vqf_estimator import offline_orientation
 from armtrack.kinematics import elbow2dof_model as em
 from armtrack.kinematics import heading_model as hm
-from armtrack.kinematics.elbow_twin import hypothesis_costs, twin_is_better
-from armtrack.kinematics.online_stage import run_stage
+from armtrack.kinematics.elbow_twin import hypothesis_costs
+from armtrack.kinematics.online_stage import OnlineStage
 
 FloatArray = NDArray[np.float64]
 _NO_ACC = np.full(6, np.nan)
@@ -650,9 +650,9 @@ def _correct_offline(
 
 def _resolve_twin(t, q_u, q_f, gyr_u, gyr_f, acc: FloatArray, delta: FloatArray, axes: Elbow2DofAxes):
     """``(delta, axes)``, or their mirror twin ``(delta + pi, carrying_cos -> -carrying_cos)`` when the
-    joint-centre accelerations say so (:func:`armtrack.kinematics.elbow_twin.twin_is_better`)."""
+    joint-centre accelerations say so (:func:`armtrack.kinematics.elbow_twin.hypothesis_costs`)."""
     j1, j2, c = _unit(axes.flexion_upper), _unit(axes.pronation_forearm), float(axes.carrying_cos)
-    if twin_is_better(t, q_u, q_f, gyr_u, gyr_f, acc[:, :3], acc[:, 3:], delta, j1, j2, c):
+    if hypothesis_costs(t, q_u, q_f, gyr_u, gyr_f, acc[:, :3], acc[:, 3:], delta, j1, j2, c).twin_wins:
         return delta + np.pi, replace(axes, carrying_cos=-c)
     return delta, axes
 
@@ -720,7 +720,7 @@ def _sample_coefficients(q_u, q_f, g_u, g_f, j1, j2, c_axes):
 # ------------------------------------------------------------------------------------------------ online
 
 
-class OnlineElbowHeadingCorrector:
+class OnlineElbowHeadingCorrector(OnlineStage):
     """Causal 2-DoF heading correction, a streaming stage (see module docstring).
 
     ``update(q_u, q_f, gyr_u, gyr_f, acc_u, acc_f, dt_s)`` takes one sample of both sensors
@@ -882,28 +882,3 @@ class OnlineElbowHeadingCorrector:
             p00, p01, p11 = p00 - k0 * hs * p00, p01 - k0 * hs * p01, p11 - k1 * hs * p01
             c, s = math.cos(self.delta_rad), math.sin(self.delta_rad)
         self._P = (p00, p01, p11)
-
-    def process(
-        self,
-        q_world_from_upper: ArrayLike,
-        q_world_from_forearm: ArrayLike,
-        gyr_upper: ArrayLike,
-        gyr_forearm: ArrayLike,
-        acc_upper: ArrayLike | None = None,
-        acc_forearm: ArrayLike | None = None,
-        t: ArrayLike | None = None,
-    ) -> FloatArray:
-        """Arrays in (``(N, 4)`` quaternions, ``(N, 3)`` rates, optional ``t`` (N,) s), ``(N, 4)`` out.
-
-        With ``t`` the first sample's period is the constructor's ``dt_s``, later ones ``diff(t)``.
-        """
-        return run_stage(
-            self.update,
-            q_world_from_upper,
-            q_world_from_forearm,
-            gyr_upper,
-            gyr_forearm,
-            acc_upper,
-            acc_forearm,
-            t,
-        )

@@ -17,7 +17,7 @@ What tells them apart is where the elbow is: the joint centre is one point of bo
 specific force, seen from each sensor and turned into the world (``b = R (a + Gamma(r))``, see
 :mod:`armtrack.kinematics.joint_centre`, positions from the heading-free magnitude fit), must agree
 after the heading correction. Only the horizontal part depends on ``delta``, and in a planar swing
-the elbow accelerates horizontally in the plane, which the twin reverses. :func:`twin_is_better`
+the elbow accelerates horizontally in the plane, which the twin reverses. :func:`hypothesis_costs`
 compares the two hypotheses' total robust cost, gyroscope residuals (the smoother's noise model) plus
 joint-centre residuals (:data:`armtrack.kinematics.heading_model.JOINT_ACC_NOISE_M_S2`), on the same
 moving samples. Outside planar motion the gyroscope cost of the twin is far the larger and the test
@@ -139,24 +139,6 @@ def hypothesis_costs(
         return float(np.minimum((ex * ex + ey * ey) / hm.JOINT_ACC_NOISE_M_S2**2, k2).sum())
 
     return TwinCosts(g_keep, g_twin, acc(d), acc(d + np.pi))
-
-
-def twin_is_better(
-    t: FloatArray,
-    q_u: FloatArray,
-    q_f: FloatArray,
-    gyr_u: FloatArray,
-    gyr_f: FloatArray,
-    acc_u: FloatArray,
-    acc_f: FloatArray,
-    delta: FloatArray,
-    j1: FloatArray,
-    j2: FloatArray,
-    c: float,
-) -> bool:
-    """Whether the twin ``(delta + pi, -c)`` costs at least :data:`MIN_GAP` less in total (arguments
-    as :func:`hypothesis_costs`)."""
-    return hypothesis_costs(t, q_u, q_f, gyr_u, gyr_f, acc_u, acc_f, delta, j1, j2, c).twin_wins
 
 
 def _joint_acc(

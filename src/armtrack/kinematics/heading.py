@@ -71,7 +71,7 @@ from armtrack.kinematics.axis import (
     estimate_hinge_axes,
 )
 from armtrack.kinematics.joint_centre import estimate_joint_centre, joint_centre_acceleration
-from armtrack.kinematics.online_stage import run_stage
+from armtrack.kinematics.online_stage import OnlineStage
 
 FloatArray = NDArray[np.float64]
 
@@ -375,7 +375,7 @@ def correct_heading_offline(
 # ------------------------------------------------------------------------------------------------ online
 
 
-class OnlineHeadingCorrector:
+class OnlineHeadingCorrector(OnlineStage):
     """Causal heading correction, a streaming stage (see module docstring).
 
     ``update(q_u, q_f, gyr_u, gyr_f, acc_u, acc_f)`` takes one sample of both sensors
@@ -583,25 +583,3 @@ class OnlineHeadingCorrector:
         self._P = (p00, p01, p11)
         if abs(self.delta_rad) > 4 * np.pi:
             self.delta_rad = float(hm.wrap(self.delta_rad))
-
-    def process(
-        self,
-        q_world_from_upper: ArrayLike,
-        q_world_from_forearm: ArrayLike,
-        gyr_upper: ArrayLike,
-        gyr_forearm: ArrayLike,
-        acc_upper: ArrayLike | None = None,
-        acc_forearm: ArrayLike | None = None,
-        t: ArrayLike | None = None,
-    ) -> FloatArray:
-        """Arrays in (``(N, 4)`` quaternions, ``(N, 3)`` rates), corrected forearm ``(N, 4)`` out."""
-        return run_stage(
-            self.update,
-            q_world_from_upper,
-            q_world_from_forearm,
-            gyr_upper,
-            gyr_forearm,
-            acc_upper,
-            acc_forearm,
-            t,
-        )

@@ -61,7 +61,7 @@ from armtrack.kinematics.elbow2dof import (
     correct_heading_elbow_offline,
 )
 from armtrack.kinematics.heading import HeadingCorrection, OnlineHeadingCorrector, correct_heading_offline
-from armtrack.kinematics.online_stage import run_stage
+from armtrack.kinematics.online_stage import OnlineStage
 
 FloatArray = NDArray[np.float64]
 
@@ -276,7 +276,7 @@ CHOICE_RATE_HZ = 25.0
 CHOICE_EVERY_S = 5.0
 
 
-class OnlineElbowOrHingeCorrector:
+class OnlineElbowOrHingeCorrector(OnlineStage):
     """Causal heading correction with the elbow model the motion so far identifies (``process --online``).
 
     The causal twin of :func:`correct_heading_elbow_or_hinge`: the online 2-DoF elbow filter
@@ -431,27 +431,3 @@ class OnlineElbowOrHingeCorrector:
         if math.isfinite(r_elbow) and math.isfinite(r_hinge):
             self._choice = "hinge" if r_hinge**2 <= HINGE_RATIO * r_elbow**2 else "elbow"
         return True
-
-    def process(
-        self,
-        q_world_from_upper: ArrayLike,
-        q_world_from_forearm: ArrayLike,
-        gyr_upper: ArrayLike,
-        gyr_forearm: ArrayLike,
-        acc_upper: ArrayLike | None = None,
-        acc_forearm: ArrayLike | None = None,
-        t: ArrayLike | None = None,
-    ) -> FloatArray:
-        """Arrays in (``(N, 4)`` quaternions, ``(N, 3)`` rates and accelerations, optional ``t`` (N,) s),
-        corrected forearm ``(N, 4)`` out. With ``t`` the first sample's period is ``dt_s``, later ones
-        ``diff(t)``."""
-        return run_stage(
-            self.update,
-            q_world_from_upper,
-            q_world_from_forearm,
-            gyr_upper,
-            gyr_forearm,
-            acc_upper,
-            acc_forearm,
-            t,
-        )

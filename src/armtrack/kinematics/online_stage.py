@@ -62,3 +62,25 @@ def run_stage(
             dts[i],
         )
     return out
+
+
+class OnlineStage:
+    """Base of the causal heading correctors: :meth:`process` runs the subclass's per-sample
+    ``update`` over arrays (:func:`run_stage`)."""
+
+    update: UpdateFn
+
+    def process(
+        self,
+        q_world_from_upper: ArrayLike,
+        q_world_from_forearm: ArrayLike,
+        gyr_upper: ArrayLike,
+        gyr_forearm: ArrayLike,
+        acc_upper: ArrayLike | None = None,
+        acc_forearm: ArrayLike | None = None,
+        t: ArrayLike | None = None,
+    ) -> FloatArray:
+        """Arrays in (``(N, 4)`` quaternions, ``(N, 3)`` rates rad/s, optional ``(N, 3)`` accelerations
+        m/s^2 and ``t`` (N,) s), the corrected forearm ``(N, 4)`` out (module docstring)."""
+        args = (q_world_from_upper, q_world_from_forearm, gyr_upper, gyr_forearm, acc_upper, acc_forearm)
+        return run_stage(self.update, *args, t=t)
