@@ -165,7 +165,8 @@ def _fit_from(w_u: FloatArray, w_f: FloatArray, ju: FloatArray, jf: FloatArray, 
     return ju, jf, cost, (J.T @ J) / len(e), e
 
 
-def _select_moving(w_u: FloatArray, w_f: FloatArray) -> NDArray[np.bool_]:
+def moving_mask(w_u: FloatArray, w_f: FloatArray) -> NDArray[np.bool_]:
+    """Samples where either sensor turns faster than :data:`MOVING_RATE_RAD_S` (``(N, 3)`` rad/s each)."""
     return (np.linalg.norm(w_u, axis=1) > MOVING_RATE_RAD_S) | (
         np.linalg.norm(w_f, axis=1) > MOVING_RATE_RAD_S
     )
@@ -294,7 +295,7 @@ def estimate_hinge_axes(
     """
     w_u = _check_rates("gyr_upper_rad_s", gyr_upper_rad_s)
     w_f = _check_rates("gyr_forearm_rad_s", gyr_forearm_rad_s, len(w_u))
-    moving = _select_moving(w_u, w_f)
+    moving = moving_mask(w_u, w_f)
     moving_s = float(moving.sum()) * dt_s
     idx = np.flatnonzero(moving)
     if len(idx) < 20:

@@ -344,8 +344,9 @@ def _weighted_median(v: FloatArray, w: FloatArray) -> float:
     return float(v[order][np.searchsorted(cw, 0.5 * cw[-1])])
 
 
-def _stride(t: FloatArray, rate_hz: float) -> int:
-    return max(1, round(1.0 / (rate_hz * float(np.median(np.diff(t))))))
+def decimation_stride(t: FloatArray, rate_hz: float) -> int:
+    """Sample step that brings ``t``'s rate down to at most about ``rate_hz`` (1 for a single sample)."""
+    return max(1, round(1.0 / (rate_hz * float(np.median(np.diff(t)))))) if len(t) > 1 else 1
 
 
 def _fit_indices(t: FloatArray, gyr_u: FloatArray, gyr_f: FloatArray) -> NDArray[np.intp]:
@@ -356,7 +357,7 @@ def _fit_indices(t: FloatArray, gyr_u: FloatArray, gyr_f: FloatArray) -> NDArray
     each contributes its most excited window (largest sum of both sensors' capped rates), so the
     samples are spread over the recording and the heading stays continuous inside each window.
     """
-    idx = np.arange(0, len(t), _stride(t, FIT_RATE_HZ))
+    idx = np.arange(0, len(t), decimation_stride(t, FIT_RATE_HZ))
     if len(idx) <= MAX_FIT_SAMPLES:
         return idx
     _, bounds = _windows(t[idx])
@@ -380,7 +381,7 @@ def _window_forms(t, q_u, q_f, gyr_u, gyr_f):
     Returns ``(window start times (W,), syy, szz, syz (W, 3, 3))``, normalised by the noise model
     (variances inflated by the correlation time).
     """
-    idx = np.arange(0, len(t), _stride(t, SMOOTH_RATE_HZ))
+    idx = np.arange(0, len(t), decimation_stride(t, SMOOTH_RATE_HZ))
     t, q_u, q_f, gyr_u, gyr_f = t[idx], q_u[idx], q_f[idx], gyr_u[idx], gyr_f[idx]
     dt = float(np.median(np.diff(t)))
     scale = 1.0 / math.sqrt(max(hm.CORRELATION_TIME_S / dt, 1.0))
@@ -634,7 +635,7 @@ def _correct_offline(
     ``(N, 6)``, upper then forearm) the mirror twin is resolved (:mod:`armtrack.kinematics.elbow_twin`)."""
     if axes is None:
         axes = _estimate_axes(t, q_u, q_f, gyr_u, gyr_f)
-    idx = np.arange(0, len(t), _stride(t, SMOOTH_RATE_HZ))
+    idx = np.arange(0, len(t), decimation_stride(t, SMOOTH_RATE_HZ))
     if len(idx) < 2:
         idx = np.arange(len(t))
     ts = t[idx]
@@ -649,27 +650,36 @@ def _correct_offline(
 
 
 def _resolve_twin(t, q_u, q_f, gyr_u, gyr_f, acc: FloatArray, delta: FloatArray, axes: Elbow2DofAxes):
-    """``(delta, axes)``, or their mirror twin ``(delta + pi, carrying_cos -> -carrying_cos)`` when the
-    joint-centre accelerations say so (:func:`armtrack.kinematics.elbow_twin.hypothesis_costs`)."""
-    j1, j2, c = _unit(axes.flexion_upper), _unit(axes.pronation_forearm), float(axes.carrying_cos)
-    if hypothesis_costs(t, q_u, q_f, gyr_u, gyr_f, acc[:, :3], acc[:, 3:], delta, j1, j2, c).twin_wins:
-        return delta + np.pi, replace(axes, carrying_cos=-c)
+    """``(delta, axes)``, or their mirror twin (:func:`_mirror`) when the joint-centre accelerations
+    say so (:func:`_twin_costs`)."""
+    if _twin_costs(t, q_u, q_f, gyr_u, gyr_f, acc, delta, axes).twin_wins:
+        return _mirror(delta, axes)
     return delta, axes
 
 
+def _mirror(delta: FloatArray, axes: Elbow2DofAxes) -> tuple[FloatArray, Elbow2DofAxes]:
+    """The mirror twin of a fit: ``delta + pi`` with the carrying cosine negated."""
+    return delta + np.pi, replace(axes, carrying_cos=-float(axes.carrying_cos))
+
+
+def _twin_costs(t, q_u, q_f, gyr_u, gyr_f, acc: FloatArray, delta: FloatArray, axes: Elbow2DofAxes):
+    """:func:`armtrack.kinematics.elbow_twin.hypothesis_costs` of a fit (``acc`` (N, 6): upper, forearm)."""
+    j1, j2, c = _unit(axes.flexion_upper), _unit(axes.pronation_forearm), float(axes.carrying_cos)
+    return hypothesis_costs(t, q_u, q_f, gyr_u, gyr_f, acc[:, :3], acc[:, 3:], delta, j1, j2, c)
+
+
 def _twin_costs_causal(t, q_u, q_f, gyr_u, gyr_f, acc: FloatArray, delta: FloatArray, axes: Elbow2DofAxes):
-    """The mirror-twin costs (:func:`armtrack.kinematics.elbow_twin.hypothesis_costs`) of an online
-    re-fit: on the buffered past only, but with each sensor's inclination from VQF's offline variant
-    over that buffer (the causal filters' inclination error in repeated planar swings, ~2 deg, biases
-    the joint-centre test: one wrong flip in five re-fits on simulated report motion). The re-fit's
-    heading is carried over to those orientations through each sensor's heading difference: with
-    ``q_o = Rz(h) q`` per sensor, ``delta`` becomes ``delta + h_u - h_f``."""
+    """:func:`_twin_costs` of an online re-fit: on the buffered past only, but with each sensor's
+    inclination from VQF's offline variant over that buffer (the causal filters' inclination error in
+    repeated planar swings, ~2 deg, biases the joint-centre test: one wrong flip in five re-fits on
+    simulated report motion). The re-fit's heading is carried over to those orientations through each
+    sensor's heading difference: with ``q_o = Rz(h) q`` per sensor, ``delta`` becomes
+    ``delta + h_u - h_f``."""
     dt = float(np.median(np.diff(t)))
     q_uo = offline_orientation(acc[:, :3], gyr_u, dt, t=t)
     q_fo = offline_orientation(acc[:, 3:], gyr_f, dt, t=t)
     d_off = delta + _z_twist(qmult(q_uo, qconj(q_u))) - _z_twist(qmult(q_fo, qconj(q_f)))
-    j1, j2, c = _unit(axes.flexion_upper), _unit(axes.pronation_forearm), float(axes.carrying_cos)
-    return hypothesis_costs(t, q_uo, q_fo, gyr_u, gyr_f, acc[:, :3], acc[:, 3:], d_off, j1, j2, c)
+    return _twin_costs(t, q_uo, q_fo, gyr_u, gyr_f, acc, d_off, axes)
 
 
 def _z_twist(q: FloatArray) -> FloatArray:
@@ -772,11 +782,12 @@ class OnlineElbowHeadingCorrector(OnlineStage):
         return self._axes_watch.moves
 
     # -- axes and a fresh heading from the (decimated, capped) history
-    def _collect(self, q_u, q_f, gyr_u, gyr_f, acc, dt) -> None:
+    def _collect(self, q_u, q_f, gyr_u, gyr_f, acc_u, acc_f, dt) -> None:
         self._t += dt
         if max(math.sqrt(gyr_u @ gyr_u), math.sqrt(gyr_f @ gyr_f)) > MOVING_RATE_RAD_S:
             self._moving_s += dt
         if self._count % self._stride == 0:
+            acc = _NO_ACC if acc_u is None or acc_f is None else np.concatenate([acc_u, acc_f]).astype(float)
             self._buf.append((self._t, q_u.copy(), q_f.copy(), gyr_u.copy(), gyr_f.copy(), acc))
         self._count += 1
         if self._moving_s < self._next_s or len(self._buf) < 10:
@@ -813,9 +824,8 @@ class OnlineElbowHeadingCorrector(OnlineStage):
         """A re-fit or its mirror twin (:mod:`armtrack.kinematics.elbow_twin`), decided causally by the
         joint-centre test on the buffer (:func:`_twin_costs_causal`); kept as fitted while the buffer
         has too little fast motion for it."""
-        costs = _twin_costs_causal(t, *cols, acc, delta, axes)
-        if costs.twin_wins:
-            return delta + np.pi, replace(axes, carrying_cos=-float(axes.carrying_cos))
+        if _twin_costs_causal(t, *cols, acc, delta, axes).twin_wins:
+            return _mirror(delta, axes)
         return delta, axes
 
     def update(
@@ -834,11 +844,6 @@ class OnlineElbowHeadingCorrector(OnlineStage):
         q_f = np.asarray(q_world_from_forearm, dtype=float)
         g_u = np.asarray(gyr_upper, dtype=float)
         g_f = np.asarray(gyr_forearm, dtype=float)
-        acc = (
-            _NO_ACC
-            if acc_upper is None or acc_forearm is None
-            else np.concatenate([np.asarray(acc_upper, dtype=float), np.asarray(acc_forearm, dtype=float)])
-        )
         was = self.initialized
         self._clock.tick(dt)
         event = self._rest.update(g_u, g_f, dt)
@@ -846,7 +851,7 @@ class OnlineElbowHeadingCorrector(OnlineStage):
             self._P, self._rate = hm.rest_transition(self._P, self._rate, event)
         if was:
             self._step(q_u, q_f, g_u, g_f, dt)
-        self._collect(q_u, q_f, g_u, g_f, acc, dt)
+        self._collect(q_u, q_f, g_u, g_f, acc_upper, acc_forearm, dt)
         self._clock.mark(self.initialized)
         h = 0.5 * self.delta_rad
         c, s = math.cos(h), math.sin(h)

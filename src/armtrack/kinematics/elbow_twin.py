@@ -35,12 +35,11 @@ from numpy.typing import NDArray
 from armtrack.core.quat import qrotate
 from armtrack.kinematics import elbow2dof_model as em
 from armtrack.kinematics import heading_model as hm
-from armtrack.kinematics.joint_centre import estimate_joint_centre
+from armtrack.kinematics.axis import moving_mask
+from armtrack.kinematics.joint_centre import estimate_joint_centre, point_specific_force
 
 FloatArray = NDArray[np.float64]
 
-#: Samples with either rate above this (rad/s) enter the comparison (the elbow fit's moving threshold).
-MOVING_RATE_RAD_S = 0.1
 #: At most this many samples are compared (evenly spread over the moving ones).
 MAX_SAMPLES = 6000
 #: Fewest moving samples for the gyroscope parts.
@@ -105,10 +104,7 @@ def hypothesis_costs(
     nan = float("nan")
     n = len(t)
     cand = np.arange(0, n, max(1, n // (4 * MAX_SAMPLES)))  # a long recording: every k-th sample
-    moving = (np.linalg.norm(gyr_u[cand], axis=1) > MOVING_RATE_RAD_S) | (
-        np.linalg.norm(gyr_f[cand], axis=1) > MOVING_RATE_RAD_S
-    )
-    sel = cand[moving]
+    sel = cand[moving_mask(gyr_u[cand], gyr_f[cand])]  # moving: the axis fits' threshold
     if n < 3 or len(sel) < MIN_MOVING:
         return TwinCosts(nan, nan, nan, nan)
     if len(sel) > MAX_SAMPLES:
@@ -147,5 +143,4 @@ def _joint_acc(
     """``a + w x (w x r) + w_dot x r`` at the samples ``sel`` (central difference of the full series)."""
     lo, hi = np.maximum(sel - 1, 0), np.minimum(sel + 1, len(t) - 1)
     w_dot = (gyr[hi] - gyr[lo]) / np.maximum(t[hi] - t[lo], 1e-9)[:, None]
-    w = gyr[sel]
-    return acc[sel] + np.cross(w, np.cross(w, r)) + np.cross(w_dot, r)
+    return point_specific_force(acc[sel], gyr[sel], w_dot, r)

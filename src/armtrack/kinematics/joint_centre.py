@@ -208,5 +208,10 @@ def joint_centre_acceleration(
     r = np.asarray(r_m, dtype=float)
     if r.shape != (3,) or not np.isfinite(r).all():
         raise ValueError(f"r_m must be a finite 3-vector (m), got {r!r}")
-    wd = angular_acceleration(w, dt_s, causal=causal)
-    return a + np.cross(w, np.cross(w, r)) + np.cross(wd, r)
+    return point_specific_force(a, w, angular_acceleration(w, dt_s, causal=causal), r)
+
+
+def point_specific_force(acc: FloatArray, w: FloatArray, w_dot: FloatArray, r: FloatArray) -> FloatArray:
+    """``a + w x (w x r) + w_dot x r``: the specific force (m/s^2, sensor frame) at ``r`` (m) from the
+    sensor, given its own specific force, rate (rad/s) and angular acceleration (rad/s^2), ``(N, 3)``."""
+    return acc + np.cross(w, np.cross(w, r)) + np.cross(w_dot, r)

@@ -53,12 +53,13 @@ from numpy.typing import ArrayLike, NDArray
 from armtrack.core.quat import qconj, qmult, qrotate, turn_heading
 from armtrack.kinematics import elbow2dof_model as em
 from armtrack.kinematics import heading_model as hm
-from armtrack.kinematics.axis import MOVING_RATE_RAD_S, HingeAxes
+from armtrack.kinematics.axis import HingeAxes, moving_mask
 from armtrack.kinematics.elbow2dof import (
     Elbow2DofAxes,
     ElbowHeadingCorrection,
     OnlineElbowHeadingCorrector,
     correct_heading_elbow_offline,
+    decimation_stride,
 )
 from armtrack.kinematics.heading import HeadingCorrection, OnlineHeadingCorrector, correct_heading_offline
 from armtrack.kinematics.online_stage import OnlineStage
@@ -162,7 +163,7 @@ def _hinge_on_check_minute(
     the 2-DoF result stands; else the hinge correction of that minute, and whether that minute is the
     whole recording at its own rate (then it is the hinge correction of the recording)."""
     block = _check_block(t, q_u, elbow.q_world_from_forearm, w_u, w_f)
-    b = slice(block.start, block.stop, _stride(t, CHECK_RATE_HZ))
+    b = slice(block.start, block.stop, decimation_stride(t, CHECK_RATE_HZ))
     j1, j2 = elbow.axes.flexion_upper, elbow.axes.pronation_forearm
     q_fe = elbow.q_world_from_forearm[b]
     if _normalised_2dof_residual(q_u[b], q_fe, w_u[b], w_f[b], j1, j2) <= 1.0:
@@ -176,11 +177,6 @@ def _hinge_on_check_minute(
     if not (ha.excited and r_h**2 <= HINGE_RATIO * r_e**2):
         return None
     return hinge, block == range(len(t)) and b.step == 1
-
-
-def _stride(t: FloatArray, rate_hz: float) -> int:
-    """Sample step that brings ``t``'s rate down to at most about ``rate_hz``."""
-    return max(1, round(1.0 / (rate_hz * float(np.median(np.diff(t)))))) if len(t) > 1 else 1
 
 
 def _check_block(t: FloatArray, q_u: FloatArray, q_f: FloatArray, w_u: FloatArray, w_f: FloatArray) -> range:
@@ -220,9 +216,7 @@ def _model_residual2(q_u, q_f, w_u, w_f, j1, j2) -> tuple[FloatArray, NDArray[np
     moving mask (see :func:`unexplained_rate_rms`)."""
     q_uf = qmult(qconj(q_u), q_f)
     w_rel = qrotate(q_uf, w_f) - w_u
-    moving = (np.linalg.norm(w_u, axis=1) > MOVING_RATE_RAD_S) | (
-        np.linalg.norm(w_f, axis=1) > MOVING_RATE_RAD_S
-    )
+    moving = moving_mask(w_u, w_f)
     a1 = np.asarray(j1, dtype=float)
     a1 = a1 / np.linalg.norm(a1)
     if j2 is None:
