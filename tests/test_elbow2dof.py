@@ -218,6 +218,31 @@ def test_residuals_vanish_at_the_true_heading(j1, j2, r_u, r_f, delta, flex_rate
 
 
 @settings(max_examples=40, deadline=None)
+@given(unit, unit, unit, unit, st.floats(-3.0, 3.0), st.floats(-2.0, 2.0), st.floats(-2.0, 2.0))
+def test_plane_residual_is_the_gyro_residual_of_the_model(j1, j2, r_u, r_f, delta, flex_rate, pron_rate):
+    """``plane_residual2`` (the joint-model check's 2-DoF residual, upper frame) is zero for exact
+    2-DoF kinematics and, at any heading, the square of the model's gyro residual ``r_g`` divided by
+    ``|a1 x a2|`` (it uses the unit plane normal)."""
+    j1 = np.asarray(j1) / np.linalg.norm(j1)
+    j2 = np.asarray(j2) / np.linalg.norm(j2)
+    q_u = normalize(np.array([0.3, *r_u]))
+    q_f_true = qmult(q_u, normalize(np.array([0.5, *r_f])))
+    a1, a2 = qrotate(q_u, j1), qrotate(q_f_true, j2)
+    w_u_world = np.array([0.4, -0.2, 0.7])
+    gyr_u = qrotate(qconj(q_u), w_u_world)[None]
+    gyr_f = qrotate(qconj(q_f_true), w_u_world + flex_rate * a1 + pron_rate * a2)[None]
+    e2, _ = em.plane_residual2(q_u[None], q_f_true[None], gyr_u, gyr_f, j1, j2)
+    np.testing.assert_allclose(e2, 0.0, atol=1e-12)
+    q_f = qmult(heading_quat(delta), q_f_true)
+    e2, _ = em.plane_residual2(q_u[None], q_f[None], gyr_u, gyr_f, j1, j2)
+    coef = em.coefficients(*em.world_vectors(q_u[None], q_f[None], gyr_u, gyr_f, j1, j2), 0.0)
+    r_g = em.evaluate(coef, np.array([0.0]))[0][0, 0]
+    norm = np.linalg.norm(np.cross(a1, qrotate(q_f, j2)))
+    if norm > 1e-3:
+        np.testing.assert_allclose(e2[0], (r_g / norm) ** 2, rtol=1e-7, atol=1e-12)
+
+
+@settings(max_examples=40, deadline=None)
 @given(unit, unit, unit, unit, unit, unit, st.floats(-1.0, 1.0))
 def test_online_sample_coefficients_equal_the_model(j1, j2, r_u, r_f, g_u, g_f, c):
     """The online filter's plain-float residual coefficients equal the vectorised model's."""

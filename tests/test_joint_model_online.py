@@ -27,7 +27,34 @@ def test_a_hinge_with_non_myo_axes_is_corrected_by_the_hinge_filter():
     assert corr.model == "hinge"
     assert corr.model_s["hinge"] > 0.8 * s.t[-1]
     assert corr.switches[-1][1] == "hinge" and corr.switches[-1][0] < 15.0
-    assert corr.initialized and corr.started_at_s is not None and corr.started_at_s < 5.0
+    assert corr.initialized and corr.started_at_s is not None and corr.started_at_s < 6.0
+
+
+def test_a_2dof_output_that_fails_its_own_model_is_not_used_before_the_hinge_starts():
+    """A hinge with random axes: the 2-DoF filter starts seconds before the hinge filter, on band
+    priors that do not hold, and its re-fits do not explain the motion they were fitted on within
+    its noise model: until the hinge filter starts the output is uncorrected and says so (before:
+    the 2-DoF filter's, 72 deg off)."""
+    s = make(seed=4, seconds=12.0, dt=0.02, dof=1)
+    corr = OnlineElbowOrHingeCorrector(0.02)
+    out = [corr.update(*row) for row in zip(s.q_u, s.q_f, s.gyr_u, s.gyr_f, strict=True)]
+    started_e, started_h = corr.elbow.started_at_s, corr.hinge.started_at_s
+    assert started_e is not None and started_h is not None and started_e + 2.0 < started_h
+    before = s.t < s.t[0] + started_h
+    np.testing.assert_allclose(np.array(out)[before], s.q_f[before], atol=1e-12)
+    assert corr.started_at_s == pytest.approx(started_h) and corr.model_s["elbow"] == 0.0
+    assert corr.switches[0][1] == "hinge" and corr.elbow.fit_residual > 1.0
+
+
+def test_a_2dof_output_that_fits_its_model_is_used_before_the_hinge_starts():
+    """A simulated Myo arm (flexion, little upper-arm motion): the hinge filter never starts, and the
+    2-DoF output, whose re-fits explain their motion, is used throughout."""
+    rec, truth = simulate("elbow_flexion", 30.0, seed=1)
+    for sensor in rec.sensors.values():
+        sensor.quat_wxyz = None
+    cols = process_recording(rec, online=True).columns
+    err = np.abs(cols["elbow_angle_deg"] - np.degrees(truth.elbow_angle_rad))
+    assert np.mean(err[rec.t > 10.0]) < 1.5
 
 
 def test_a_myo_arm_with_pronation_keeps_the_2dof_filter_exactly():
@@ -46,6 +73,8 @@ def test_a_myo_arm_with_pronation_keeps_the_2dof_filter_exactly():
     q_e = OnlineElbowHeadingCorrector(rec.dt_s).process(*args, t=rec.t)
     assert corr.model_s["hinge"] == 0.0 and corr.model == "elbow"
     np.testing.assert_allclose(q_c, q_e, atol=1e-12)
+    assert corr.started_at_s == corr.elbow.started_at_s
+    assert corr.elbow.fit_residual < 0.1  # its re-fits explain the motion (the model holds)
     res = process_recording(rec, online=True)
     assert res.meta["heading_correction"] == "elbow"
     assert not any("hinge model was used" in n for n in res.notes), res.notes
@@ -113,3 +142,37 @@ def test_every_online_stage_checks_its_arrays_the_same_way(which):
     with pytest.raises(ValueError, match="acc_forearm has non-finite values at sample 3"):
         stage.process(q, q, w, w, g, bad)
     np.testing.assert_allclose(stage.process(q, q, w, w, t=np.arange(5.0) * 0.02), q)
+
+
+@pytest.mark.parametrize("which", ["hinge", "elbow", "choice"])
+def test_a_bad_sample_fed_to_update_is_refused_and_leaves_no_trace(which):
+    """``update`` (the live path, no array check before it) refuses a non-finite sample or period
+    before touching any state, naming the input and the sample; the stage then goes on exactly as if
+    that sample had not come (before: a NaN in the hinge filter's history broke its later re-fits)."""
+    from armtrack.kinematics.heading import OnlineHeadingCorrector
+
+    def stage():
+        return {
+            "hinge": lambda: OnlineHeadingCorrector(0.02, dof=1),
+            "elbow": lambda: OnlineElbowHeadingCorrector(0.02),
+            "choice": lambda: OnlineElbowOrHingeCorrector(0.02),
+        }[which]()
+
+    s = make(seed=2, seconds=12.0, dt=0.02, dof=1)
+    rows = list(zip(s.q_u, s.q_f, s.gyr_u, s.gyr_f, strict=True))
+    clean, faulty = stage(), stage()
+    expected = [clean.update(*r) for r in rows]
+    got = []
+    for i, r in enumerate(rows):
+        if i == 300:
+            bad = r[2].copy()
+            bad[1] = np.nan
+            with pytest.raises(ValueError, match=r"gyr_upper at sample 300 has non-finite values"):
+                faulty.update(r[0], r[1], bad, r[3])
+            with pytest.raises(ValueError, match=r"acc_forearm at sample 300 must have shape \(3,\)"):
+                faulty.update(*r, np.zeros(3), np.zeros(2))
+            with pytest.raises(ValueError, match="dt_s at sample 300 must be positive"):
+                faulty.update(*r, None, None, 0.0)
+        got.append(faulty.update(*r))
+    assert clean.initialized
+    np.testing.assert_array_equal(np.array(got), np.array(expected))

@@ -63,7 +63,7 @@ from armtrack.estimation.vqf_estimator import offline_orientation
 from armtrack.kinematics import elbow2dof_model as em
 from armtrack.kinematics import heading_model as hm
 from armtrack.kinematics.elbow_twin import hypothesis_costs
-from armtrack.kinematics.online_stage import OnlineStage
+from armtrack.kinematics.online_stage import OnlineStage, check_sample
 
 FloatArray = NDArray[np.float64]
 _NO_ACC = np.full(6, np.nan)
@@ -738,7 +738,10 @@ class OnlineElbowHeadingCorrector(OnlineStage):
     :meth:`_resolve_twin`, and may be None) and returns the corrected
     ``q_world_from_forearm`` (4,); :meth:`process` does the same for ``(N, ·)`` arrays and returns
     ``(N, 4)``. :attr:`delta_rad` is the current heading offset, :attr:`axes` the current axes
-    (None until the first estimate), :attr:`initialized` whether the correction has started.
+    (None until the first estimate), :attr:`initialized` whether the correction has started,
+    :attr:`fit_residual` how well the latest re-fit explains the motion it was fitted on
+    (:func:`armtrack.kinematics.elbow2dof_model.normalised_residual` with its smoothed heading: ~1 or
+    less where the 2-DoF model holds; nan before the first re-fit or without motion).
     """
 
     def __init__(self, dt_s: float, axes: Elbow2DofAxes | None = None) -> None:
@@ -757,6 +760,7 @@ class OnlineElbowHeadingCorrector(OnlineStage):
         """Forget all state (axes given to the constructor are kept)."""
         self.axes: Elbow2DofAxes | None = self._given_axes
         self.initialized = False
+        self.fit_residual = float("nan")
         self._clock = hm.StartClock()
         self.delta_rad = 0.0
         self._rate = 0.0
@@ -808,6 +812,14 @@ class OnlineElbowHeadingCorrector(OnlineStage):
         if np.isfinite(acc).all():
             delta, axes = self._resolve_twin(t, cols, acc, delta, axes)
         self.axes = axes  # given axes: the fit's copy (the mirror twin's carrying cosine, if it won)
+        self.fit_residual = em.normalised_residual(
+            cols[0],
+            turn_heading(cols[1], delta),
+            cols[2],
+            cols[3],
+            axes.flexion_upper,
+            axes.pronation_forearm,
+        )
         if self._given_axes is None and axes.excited and self._next >= len(ONLINE_SCHEDULE_S):
             # settled: watch for a band move
             self._axes_watch.observe(self._clock.elapsed_s or 0.0, axes.flexion_upper, axes.pronation_forearm)
@@ -845,6 +857,7 @@ class OnlineElbowHeadingCorrector(OnlineStage):
         g_u = np.asarray(gyr_upper, dtype=float)
         g_f = np.asarray(gyr_forearm, dtype=float)
         was = self.initialized
+        check_sample(self._clock.samples, q_u, q_f, g_u, g_f, acc_upper, acc_forearm, dt)
         self._clock.tick(dt)
         event = self._rest.update(g_u, g_f, dt)
         if event and was:

@@ -23,11 +23,12 @@ linear in ``j1`` (and in ``j2``): :func:`gyro_design_j1` / :func:`gyro_design_j2
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import solveh_banded
 
-from armtrack.core.quat import qrotate
+from armtrack.core.quat import qconj, qmult, qrotate
 from armtrack.kinematics import heading_model as hm
+from armtrack.kinematics.axis import moving_mask
 
 FloatArray = NDArray[np.float64]
 
@@ -73,6 +74,38 @@ def sigmas(gyr_u: FloatArray, gyr_f: FloatArray) -> FloatArray:
     s[:, 0] = GYRO_NOISE_RAD_S + AXIS_NOISE_RAD * rate
     s[:, 1] = ORIENT_NOISE
     return s
+
+
+def plane_residual2(
+    q_u: FloatArray, q_f: FloatArray, w_u: FloatArray, w_f: FloatArray, j1: ArrayLike, j2: ArrayLike
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """Per-sample squared 2-DoF gyro residual ((rad/s)^2) of corrected orientations, and the moving mask.
+
+    ``w_rel = R(q_upper_from_forearm) w_f - w_u`` (upper frame) has only its part along the normal of
+    the plane of ``j1`` (upper frame) and ``R j2`` (forearm axis mapped to the upper frame) unexplained
+    by the 2-DoF model; ``q_u``, ``q_f`` (N, 4) ``q_world_from_*`` (the forearm heading-corrected),
+    ``w_*`` (N, 3) rad/s in each sensor frame. Moving samples: :func:`armtrack.kinematics.axis.moving_mask`.
+    """
+    q_uf = qmult(qconj(q_u), q_f)
+    w_rel = qrotate(q_uf, w_f) - w_u
+    a1 = np.asarray(j1, dtype=float)
+    a1 = a1 / np.linalg.norm(a1)
+    n = np.cross(a1, qrotate(q_uf, np.asarray(j2, dtype=float)))
+    n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-9)
+    return np.sum(w_rel * n, axis=1) ** 2, moving_mask(w_u, w_f)
+
+
+def normalised_residual(
+    q_u: FloatArray, q_f: FloatArray, w_u: FloatArray, w_f: FloatArray, j1: ArrayLike, j2: ArrayLike
+) -> float:
+    """Mean squared 2-DoF gyro residual (:func:`plane_residual2`) on moving samples, in units of its
+    noise model's variance (:func:`sigmas`): ~1 or less where the model holds (heading and axes right);
+    nan without moving samples."""
+    e2, moving = plane_residual2(q_u, q_f, w_u, w_f, j1, j2)
+    if not moving.any():
+        return float("nan")
+    sig = sigmas(w_u, w_f)[:, 0]
+    return float(np.mean(e2[moving] / sig[moving] ** 2))
 
 
 def evaluate(coef: FloatArray, delta: FloatArray) -> tuple[FloatArray, FloatArray]:

@@ -71,7 +71,7 @@ from armtrack.kinematics.axis import (
     estimate_hinge_axes,
 )
 from armtrack.kinematics.joint_centre import estimate_joint_centre, joint_centre_acceleration
-from armtrack.kinematics.online_stage import OnlineStage
+from armtrack.kinematics.online_stage import OnlineStage, check_sample
 
 FloatArray = NDArray[np.float64]
 
@@ -521,6 +521,7 @@ class OnlineHeadingCorrector(OnlineStage):
         dt = self.dt_s if dt_s is None else float(dt_s)
         q_u = np.asarray(q_world_from_upper, dtype=float)
         q_f = np.asarray(q_world_from_forearm, dtype=float)
+        check_sample(self._clock.samples, q_u, q_f, gyr_upper, gyr_forearm, acc_upper, acc_forearm, dt)
         self._clock.tick(dt)
         self._collect(q_u, q_f, gyr_upper, gyr_forearm, acc_upper, acc_forearm, dt)
         event = self._rest.update(gyr_upper, gyr_forearm, dt)

@@ -91,9 +91,11 @@ class StartClock:
     def __init__(self) -> None:
         self.elapsed_s: float | None = None  # None before the first sample
         self.started_at_s: float | None = None
+        self.samples = 0  # samples ticked so far
 
     def tick(self, dt: float) -> None:
         self.elapsed_s = 0.0 if self.elapsed_s is None else self.elapsed_s + dt
+        self.samples += 1
 
     def mark(self, initialized: bool) -> None:
         if initialized and self.started_at_s is None:

@@ -62,7 +62,7 @@ from armtrack.kinematics.elbow2dof import (
     decimation_stride,
 )
 from armtrack.kinematics.heading import HeadingCorrection, OnlineHeadingCorrector, correct_heading_offline
-from armtrack.kinematics.online_stage import OnlineStage
+from armtrack.kinematics.online_stage import OnlineStage, check_sample
 
 FloatArray = NDArray[np.float64]
 
@@ -166,7 +166,7 @@ def _hinge_on_check_minute(
     b = slice(block.start, block.stop, decimation_stride(t, CHECK_RATE_HZ))
     j1, j2 = elbow.axes.flexion_upper, elbow.axes.pronation_forearm
     q_fe = elbow.q_world_from_forearm[b]
-    if _normalised_2dof_residual(q_u[b], q_fe, w_u[b], w_f[b], j1, j2) <= 1.0:
+    if em.normalised_residual(q_u[b], q_fe, w_u[b], w_f[b], j1, j2) <= 1.0:
         return None  # the 2-DoF result explains that minute within its noise model
     acc_b = (None, None) if acc is None else (acc[0][b], acc[1][b])
     hinge = correct_heading_offline(t[b], q_u[b], q_f[b], w_u[b], w_f[b], *acc_b, dof=1)
@@ -197,34 +197,17 @@ def _check_block(t: FloatArray, q_u: FloatArray, q_f: FloatArray, w_u: FloatArra
     return range(start, int(np.searchsorted(t, t[start] + CHECK_BLOCK_S)))
 
 
-def _normalised_2dof_residual(
-    q_u: FloatArray, q_f: FloatArray, w_u: FloatArray, w_f: FloatArray, j1: ArrayLike, j2: ArrayLike
-) -> float:
-    """Mean squared 2-DoF gyro residual (the plane normal's part of ``w_rel``, as
-    :func:`unexplained_rate_rms`) in units of its noise model's variance
-    (:func:`armtrack.kinematics.elbow2dof_model.sigmas`): ~1 or less where the model holds; nan without
-    moving samples."""
-    e2, moving = _model_residual2(q_u, q_f, w_u, w_f, j1, j2)
-    if not moving.any():
-        return float("nan")
-    sig = em.sigmas(w_u, w_f)[:, 0]
-    return float(np.mean(e2[moving] / sig[moving] ** 2))
-
-
 def _model_residual2(q_u, q_f, w_u, w_f, j1, j2) -> tuple[FloatArray, NDArray[np.bool_]]:
     """Per-sample squared residual of a joint model ((rad/s)^2, summed over its components) and the
     moving mask (see :func:`unexplained_rate_rms`)."""
+    if j2 is not None:
+        return em.plane_residual2(q_u, q_f, w_u, w_f, j1, j2)
     q_uf = qmult(qconj(q_u), q_f)
     w_rel = qrotate(q_uf, w_f) - w_u
-    moving = moving_mask(w_u, w_f)
     a1 = np.asarray(j1, dtype=float)
     a1 = a1 / np.linalg.norm(a1)
-    if j2 is None:
-        e = w_rel - np.outer(w_rel @ a1, a1)
-        return np.sum(e**2, axis=1), moving
-    n = np.cross(a1, qrotate(q_uf, np.asarray(j2, dtype=float)))
-    n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-9)
-    return np.sum(w_rel * n, axis=1) ** 2, moving
+    e = w_rel - np.outer(w_rel @ a1, a1)
+    return np.sum(e**2, axis=1), moving_mask(w_u, w_f)
 
 
 def unexplained_rate_rms(
@@ -286,11 +269,16 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
 
     Online, unlike offline, the comparison is made even when the 2-DoF axes are identified: the
     first fits of a short history can be confident and wrong (a real hinge with foam-mounted IMUs:
-    2-DoF alone 25.6 deg, this choice 8.2, the hinge filter alone 5.7). Until the hinge filter has
-    started, the 2-DoF filter's output is used as soon as it has one (on a Myo arm its band priors
-    make its first fits right; on IMUs mounted otherwise these seconds can be far off, 90-120 deg on
-    two real hinges: what is left of the gap to ``--joint hinge`` there), else the forearm's own 6D
-    heading.
+    2-DoF alone 25.6 deg, the hinge filter alone 5.7). Before the first comparison (the hinge filter
+    has not started, or too few samples have both correcting) the 2-DoF filter's output is used only
+    where its latest re-fit explains the motion it was fitted on within its own noise model
+    (:attr:`OnlineElbowHeadingCorrector.fit_residual` <= 1, the offline check's rule); else the hinge
+    filter's, else none: the forearm's own 6D heading, reported as uncorrected. On a Myo arm its band
+    priors make the first fits right and they pass (simulated arms, 8 motions, rigid and soft:
+    <= 0.43); on IMUs mounted otherwise a first 2-DoF output 50-120 deg off fails it (real hinges:
+    3.4-37 on three DIODEM pairs throughout, 18 on the first fit of a fourth; the pairs whose first
+    2-DoF output was right: <= 0.09). Those three pairs were 4.8 / 11.8 / 8.2 deg with the 2-DoF
+    output used from its start, and are now as the hinge filter alone (1.3 / 7.3 / 5.7).
 
     Interface as the two filters: :meth:`update` (one sample) returns the corrected
     ``q_world_from_forearm`` (4,), :meth:`process` does arrays; :attr:`delta_rad` (rad) is the heading
@@ -316,7 +304,7 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
         self.model_s = {"elbow": 0.0, "hinge": 0.0}
         self.switches: list[tuple[float, str]] = []
         self._moves_in_use: list[tuple[str, int]] = []  # (model, index in its filter's axes_moves)
-        self._choice: str = "elbow"  # the residual comparison's latest verdict
+        self._choice: str | None = None  # the residual comparison's latest verdict (None: none yet)
         self._clock = hm.StartClock()
         self._stride = max(1, round(1.0 / (CHOICE_RATE_HZ * self.dt_s)))
         self._count = 0
@@ -356,6 +344,7 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
         q_f = np.asarray(q_world_from_forearm, dtype=float)
         g_u = np.asarray(gyr_upper, dtype=float)
         g_f = np.asarray(gyr_forearm, dtype=float)
+        check_sample(self._clock.samples, q_u, q_f, g_u, g_f, acc_upper, acc_forearm, dt)
         self._clock.tick(dt)
         self.elbow.update(q_u, q_f, g_u, g_f, acc_upper, acc_forearm, dt)
         self.hinge.update(q_u, q_f, g_u, g_f, acc_upper, acc_forearm, dt)
@@ -398,10 +387,16 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
 
     def _model_in_use(self) -> str | None:
         elbow_on, hinge_on = self.elbow.initialized, self.hinge.initialized
+        # before the first comparison: the 2-DoF filter only where its latest re-fit explains the motion
+        # it was fitted on within its noise model (the offline check's rule); else the hinge filter, or
+        # (before that starts) no correction
+        elbow_fits = not self.elbow.fit_residual > 1.0  # nan (no motion): nothing against it
         if elbow_on and hinge_on:
+            if self._choice is None:
+                return "elbow" if elbow_fits else "hinge"
             return self._choice
         if elbow_on:
-            return "elbow"
+            return "elbow" if elbow_fits else None
         return "hinge" if hinge_on else None
 
     def _choose(self) -> bool:

@@ -12,6 +12,7 @@ later ones ``diff(t)``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -21,6 +22,45 @@ from armtrack.core.arrays import check_series
 
 FloatArray = NDArray[np.float64]
 UpdateFn = Callable[..., FloatArray]
+
+
+def check_sample(
+    sample: int,
+    q_world_from_upper: FloatArray,
+    q_world_from_forearm: FloatArray,
+    gyr_upper: FloatArray,
+    gyr_forearm: FloatArray,
+    acc_upper: ArrayLike | None,
+    acc_forearm: ArrayLike | None,
+    dt_s: float,
+) -> None:
+    """Raise ``ValueError`` unless one ``update``'s inputs are usable: quaternions (4,), rates and
+    accelerations (3,), all finite, ``dt_s`` positive. ``sample`` (0-based, the samples this stage
+    has taken before) is named in the message. Called before any state changes, so a stage that
+    raised can be fed the next sample as if the bad one had not come.
+
+    One sum per array on the good path (a NaN or inf anywhere makes it non-finite): a few
+    microseconds, beside the ~50 us of the cheapest stage.
+    """
+    for name, a, width in (
+        ("q_world_from_upper", q_world_from_upper, 4),
+        ("q_world_from_forearm", q_world_from_forearm, 4),
+        ("gyr_upper", gyr_upper, 3),
+        ("gyr_forearm", gyr_forearm, 3),
+        ("acc_upper", acc_upper, 3),
+        ("acc_forearm", acc_forearm, 3),
+    ):
+        if a is None:
+            continue
+        arr = np.asarray(a)
+        if arr.shape != (width,):
+            raise ValueError(f"{name} at sample {sample} must have shape ({width},), got {arr.shape}")
+        if not math.isfinite(float(arr.sum())):
+            raise ValueError(
+                f"{name} at sample {sample} has non-finite values {arr.tolist()}; expected finite"
+            )
+    if not (math.isfinite(dt_s) and dt_s > 0):
+        raise ValueError(f"dt_s at sample {sample} must be positive and finite, got {dt_s}")
 
 
 def run_stage(
