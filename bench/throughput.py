@@ -6,7 +6,7 @@ on the same data (two sensors), measured side by side in one run. Target: the de
 batch call, ``offlineVQF`` (the arm layer is never the bottleneck); the verdict is printed. ``--online``
 is reported as the share of the live sample period it uses per sample pair.
 
-    .venv/bin/python bench/throughput.py [--seconds 3600] [--repeat 3]
+    .venv/bin/python bench/throughput.py [--seconds 3600] [--repeat 5]
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ def _best_of(fn, repeat: int) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seconds", type=float, default=3600.0)
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args()
     t0 = time.perf_counter()
     rec, _ = simulate("random", args.seconds, seed=1)
@@ -58,7 +58,16 @@ def main() -> None:
         "armtrack process --method default --online": lambda: process_recording(rec, "default", online=True),
         "armtrack process --method report": lambda: process_recording(rec, "report"),
     }
-    times = {name: _best_of(fn, args.repeat) for name, fn in runs.items()}
+    # interleaved (one round of every run, ``--repeat`` rounds; the best of each): the ratios compare
+    # runs made under the same machine load, which on a shared machine drifts over minutes; the slow
+    # --online run (~1 min per hour of data) once, after the rounds
+    slow = "armtrack process --method default --online"
+    times = {name: float("inf") for name in runs}
+    for _ in range(args.repeat):
+        for name, fn in runs.items():
+            if name != slow:
+                times[name] = min(times[name], _best_of(fn, 1))
+    times[slow] = _best_of(runs[slow], 1)
     base_online = times["VQF updateBatch alone (2 sensors)"]
     base_offline = times["VQF offlineVQF alone (2 sensors)"]
     n = len(rec)

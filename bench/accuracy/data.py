@@ -3,12 +3,13 @@
 Each loader returns plain dataclasses with ``t`` (s), ``acc`` (m/s^2), ``gyr`` (rad/s) and ground-truth
 quaternions scalar first. Nothing here is tuned per file.
 
-* DIODEM trial1: IMUs at 40 Hz are upsampled to 100 Hz by linear interpolation (as in the RING paper);
-  the 30 Hz optical quaternions are interpolated (slerp) to the IMU times, rows with NaN dropped first;
-  samples outside the optical coverage or further than 0.1 s from a valid optical row are masked. The
-  optical clock runs ~15 ms ahead of the IMUs' (about half an optical frame); the truth is shifted by
-  the offset estimated from raw gyroscope vs optical angular-rate magnitudes
-  (:func:`estimate_sync_offset_s`), for every method alike.
+* DIODEM (every trial present; here trial1): IMUs at 40 Hz (the rate each file's first line
+  states) are upsampled to 100 Hz by linear interpolation (as in the RING paper); the 30 Hz optical
+  quaternions are interpolated (slerp) to the IMU times, rows with NaN dropped first; samples outside
+  the optical coverage or further than 0.1 s from a valid optical row are masked. The optical clock
+  runs ~15 ms ahead of the IMUs' (about half an optical frame); the truth is shifted by the offset
+  estimated from raw gyroscope vs optical angular-rate magnitudes (:func:`estimate_sync_offset_s`),
+  for every method alike.
 * OpenAXES: 125 Hz, IMU rows already synchronised with the truth rows.
 * BROAD: ~286 Hz MATLAB files, ``movement`` mask.
 * myo-data-capture / two-imu-arm: no ground truth (used for robustness only).
@@ -17,6 +18,8 @@ quaternions scalar first. Nothing here is tuned per file.
 from __future__ import annotations
 
 import json
+import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,7 +31,11 @@ from armtrack.core.quat import normalize, qconj, qmult, slerp_series
 
 FloatArray = NDArray[np.float64]
 
-DATA_ROOT = Path(__file__).resolve().parents[2].parent / "shared" / "data"
+#: Where the recordings are: ``$ARMTRACK_DATA`` if set, else ``../shared/data`` beside the repository
+#: (``python -m bench.accuracy --data DIR`` sets it for one run).
+DATA_ROOT = Path(
+    os.environ.get("ARMTRACK_DATA") or Path(__file__).resolve().parents[2].parent / "shared" / "data"
+)
 DIODEM_RATE_HZ = 100.0
 #: Largest IMU-to-optical clock offset searched (s): a few frames of either system.
 SYNC_MAX_S = 0.2
@@ -77,6 +84,28 @@ class SingleTrial:
 def available() -> bool:
     """Whether the shared data directory is present."""
     return DATA_ROOT.is_dir()
+
+
+def diodem_trials() -> list[str]:
+    """The DIODEM trials present (folders under ``diodem/`` holding ``omc.csv``), sorted."""
+    base = DATA_ROOT / "diodem"
+    return sorted(p.parent.name for p in base.glob("*/omc.csv")) if base.is_dir() else []
+
+
+def openaxes_runs() -> list[str]:
+    """The OpenAXES runs present (folders under ``openaxes/`` holding ``imu_radius.csv``), sorted."""
+    base = DATA_ROOT / "openaxes"
+    return sorted(p.parent.name for p in base.glob("*/imu_radius.csv")) if base.is_dir() else []
+
+
+def _sampling_hz(path: Path) -> float:
+    """The ``# sampling frequency: F`` first line of a DIODEM file (Hz)."""
+    with path.open() as f:
+        first = f.readline()
+    m = re.match(r"#\s*sampling frequency:\s*([0-9.]+)", first)
+    if not m or not float(m.group(1)) > 0:
+        raise ValueError(f"{path}, line 1: expected '# sampling frequency: <Hz>', got {first.strip()!r}")
+    return float(m.group(1))
 
 
 def _read_csv(path: Path, skiprows: int = 0) -> pd.DataFrame:
@@ -156,7 +185,7 @@ def load_diodem(
     omc_path = base / "omc.csv"
     imu = _read_csv(imu_path, skiprows=2)
     omc = _read_csv(omc_path, skiprows=2)
-    fs_imu, fs_omc = 40.0, 30.0
+    fs_imu, fs_omc = _sampling_hz(imu_path), _sampling_hz(omc_path)  # 40 / 30 Hz in trial1
     t_imu = np.arange(len(imu)) / fs_imu
     t_omc = np.arange(len(omc)) / fs_omc
     t = np.arange(0.0, t_imu[-1] + 1e-9, 1.0 / rate_hz)
@@ -192,9 +221,10 @@ def load_diodem(
             near = np.minimum(np.abs(t_truth - t_ok[pos - 1]), np.abs(t_ok[pos] - t_truth))
             valid &= near <= 0.1
         kind = "rigid" if rigid else "foam"
+        where = "" if trial == "trial1" else f"{trial} "  # trial1's names as in docs/accuracy.md
         trials.append(
             PairTrial(
-                name=f"diodem {kind} s{a}-s{b}",
+                name=f"diodem {where}{kind} s{a}-s{b}",
                 t=t,
                 upper=sens[a],
                 forearm=sens[b],
@@ -207,16 +237,18 @@ def load_diodem(
                     "kind": kind,
                     "pair": f"s{a}-s{b}",
                     "sync_offset_ms": f"{tau * 1e3:.0f}",
+                    "trial": trial,
                 },
             )
         )
     return trials
 
 
-def load_openaxes() -> list[PairTrial]:
-    """OpenAXES runs circle-100/-150/-250: radius (``upper``) and carpus (``forearm``), 125 Hz."""
+def load_openaxes(runs: list[str] | None = None) -> list[PairTrial]:
+    """OpenAXES runs (default: every run present, :func:`openaxes_runs`; here circle-100/-150/-250):
+    radius (``upper``) and carpus (``forearm``), 125 Hz."""
     trials = []
-    for run in ("circle-100", "circle-150", "circle-250"):
+    for run in openaxes_runs() if runs is None else runs:
         base = DATA_ROOT / "openaxes" / run
         imus = {}
         truths = {}

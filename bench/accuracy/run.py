@@ -200,6 +200,12 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "out")
     ap.add_argument("--only", choices=("diodem", "openaxes", "broad"))
+    ap.add_argument(
+        "--data",
+        type=Path,
+        help=f"the recordings' folder (default $ARMTRACK_DATA or {data.DATA_ROOT}); every DIODEM trial, "
+        "OpenAXES run and BROAD file found there is scored",
+    )
     ap.add_argument("--no-ring", action="store_true", help="skip RING even if imt-ring is installed")
     ap.add_argument(
         "--no-sync",
@@ -213,6 +219,8 @@ def main(argv: list[str] | None = None) -> int:
         "dt/2 earlier than the estimators' interval convention)",
     )
     args = ap.parse_args(argv)
+    if args.data is not None:
+        data.DATA_ROOT = args.data
     if not data.available():
         print(f"data directory {data.DATA_ROOT} not found", file=sys.stderr)
         return 2
@@ -220,16 +228,21 @@ def main(argv: list[str] | None = None) -> int:
     results: dict[str, dict[str, dict[str, float]]] = {}
     if args.only in (None, "diodem"):
         sync = not args.no_sync
-        for rigid, label in ((True, "rigid IMUs"), (False, "foam-mounted IMUs")):
-            trials = data.load_diodem(rigid, sync=sync, interval_convention=not args.instant_sync)
-            off = trials[0].meta["sync_offset_ms"]
-            state = "removed" if sync else "kept"
-            title = f"DIODEM trial1, {label} (100 Hz, optical clock offset {off} ms {state})"
-            results[title] = run_pairs(trials, methods)
-    if args.only in (None, "openaxes"):
+        for trial in data.diodem_trials():
+            for rigid, label in ((True, "rigid IMUs"), (False, "foam-mounted IMUs")):
+                trials = data.load_diodem(rigid, trial, sync=sync, interval_convention=not args.instant_sync)
+                off = trials[0].meta["sync_offset_ms"]
+                state = "removed" if sync else "kept"
+                title = f"DIODEM {trial}, {label} (100 Hz, optical clock offset {off} ms {state})"
+                results[title] = run_pairs(trials, methods)
+    if args.only in (None, "openaxes") and data.openaxes_runs():
         results["OpenAXES (joint-angle error)"] = run_pairs(data.load_openaxes(), methods)
     if args.only in (None, "broad"):
         results["BROAD (6D inclination RMSE)"] = run_broad()
+    results = {title: rows for title, rows in results.items() if rows}
+    if not results:
+        print(f"no recordings found under {data.DATA_ROOT}", file=sys.stderr)
+        return 2
     for title, rows in results.items():
         print(markdown(title, rows))
         if not title.startswith("BROAD"):
