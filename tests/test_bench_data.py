@@ -40,8 +40,11 @@ def test_every_diodem_trial_present_is_found_and_read_at_its_own_rate(tmp_path, 
     monkeypatch.setattr(data, "DATA_ROOT", tmp_path)
     _write_diodem(tmp_path / "diodem" / "trial1", 40.0, 30.0)
     _write_diodem(tmp_path / "diodem" / "trial7", 50.0, 60.0, seconds=6.0)
+    _write_diodem(tmp_path / "diodem" / "trial10", 40.0, 30.0)
+    (tmp_path / "diodem" / "trial10" / "imu_nonrigid.csv").unlink()  # rigid IMUs only
     (tmp_path / "diodem" / "notes").mkdir()  # not a trial: no omc.csv
-    assert data.diodem_trials() == ["trial1", "trial7"]
+    assert data.diodem_trials() == ["trial1", "trial7", "trial10"]
+    assert data.diodem_trials(rigid=False) == ["trial1", "trial7"]
     t1 = data.load_diodem(True, "trial1", sync=False)
     t7 = data.load_diodem(False, "trial7", sync=False)
     assert [tr.name for tr in t1] == ["diodem rigid s2-s3", "diodem rigid s3-s4", "diodem rigid s4-s5"]
@@ -59,9 +62,13 @@ def test_a_diodem_file_without_its_rate_line_is_named(tmp_path, monkeypatch):
     monkeypatch.setattr(data, "DATA_ROOT", tmp_path)
     _write_diodem(tmp_path / "diodem" / "trialx", 40.0, 30.0)
     p = tmp_path / "diodem" / "trialx" / "imu_rigid.csv"
-    p.write_text("seg1_acc_x\n" + p.read_text().split("\n", 1)[1])
-    with pytest.raises(ValueError, match=r"imu_rigid.csv, line 1: expected '# sampling frequency: <Hz>'"):
-        data.load_diodem(True, "trialx", sync=False)
+    body = p.read_text().split("\n", 1)[1]
+    for first in ("seg1_acc_x", "# sampling frequency: 40.0.1", "# sampling frequency: 0"):
+        p.write_text(first + "\n" + body)
+        with pytest.raises(ValueError, match=r"imu_rigid.csv, line 1: expected '# sampling frequency: <Hz>'"):
+            data.load_diodem(True, "trialx", sync=False)
+    p.write_text("# sampling frequency: 4e1\n" + body)
+    assert len(data.load_diodem(True, "trialx", sync=False)) == 3
 
 
 def test_every_openaxes_run_present_is_found(tmp_path, monkeypatch):

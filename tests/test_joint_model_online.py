@@ -55,6 +55,30 @@ def test_a_2dof_output_that_fits_its_model_is_used_before_the_hinge_starts():
     cols = process_recording(rec, online=True).columns
     err = np.abs(cols["elbow_angle_deg"] - np.degrees(truth.elbow_angle_rad))
     assert np.mean(err[rec.t > 10.0]) < 1.5
+    from armtrack.pipeline.process import _orientations
+
+    quats, _ = _orientations(rec, "default", True, "vqf")
+    su, sf = rec.sensors["upper"], rec.sensors["forearm"]
+    corr = OnlineElbowOrHingeCorrector(rec.dt_s)
+    corr.process(quats["upper"], quats["forearm"], su.gyr_rad_s, sf.gyr_rad_s, su.acc_m_s2, sf.acc_m_s2)
+    assert not corr.hinge.initialized and corr.model == "elbow" and corr.model_s["hinge"] == 0.0
+
+
+def test_a_started_correction_is_not_withdrawn_before_the_first_comparison():
+    """A hinge with random axes whose first 2-DoF re-fit passes its check and a later one (before the
+    hinge filter starts) does not: the output stays corrected (before: uncorrected again for 2.5 s,
+    while the note said the correction had started)."""
+    s = make(seed=6, seconds=12.0, dt=0.02, dof=1)
+    corr = OnlineElbowOrHingeCorrector(0.02)
+    on, fits = [], []
+    for row in zip(s.q_u, s.q_f, s.gyr_u, s.gyr_f, strict=True):
+        corr.update(*row)
+        on.append(corr.initialized)
+        fits.append(corr.elbow.fit_residual)
+    start = int(np.argmax(on))
+    assert corr.started_at_s is not None and all(on[start:])
+    before_hinge = round((corr.hinge.started_at_s or 0.0) / 0.02)
+    assert max(f for f in fits[start:before_hinge] if np.isfinite(f)) > 1.0  # a later re-fit failed it
 
 
 def test_a_myo_arm_with_pronation_keeps_the_2dof_filter_exactly():
@@ -105,6 +129,7 @@ def test_bad_input_is_named():
 def test_the_note_says_how_much_and_from_when():
     note = online_model_note({"elbow": 10.0, "hinge": 30.0}, [(1.5, "elbow"), (7.0, "hinge")])
     assert "75%" in note and "from 7 s" in note and "hinge model was used" in note
+    assert "2-DoF fit did not explain its own motion" in note
 
 
 def test_the_live_corrector_uses_the_choice():
@@ -134,6 +159,8 @@ def test_every_online_stage_checks_its_arrays_the_same_way(which):
     w = np.zeros((5, 3))
     with pytest.raises(ValueError, match=r"t must have shape \(5,\)"):
         stage.process(q, q, w, w, t=np.arange(4.0))
+    with pytest.raises(ValueError, match=r"t must increase strictly \(sample 3\)"):
+        stage.process(q, q, w, w, t=np.array([0.0, 0.02, 0.04, 0.04, 0.08]))
     with pytest.raises(ValueError, match="q_world_from_forearm must have shape"):
         stage.process(q, q[:, :3], w, w)
     g = np.tile([0.0, 0.0, 9.81], (5, 1))

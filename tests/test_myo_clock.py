@@ -87,16 +87,16 @@ def test_bursts_removed(ci, drift, seed) -> None:
     """BLE bursts (several packets within 1 ms, then a gap of one connection interval) are undone.
 
     The arrival phase repeats with the connection interval, so the smallest latency seen sweeps
-    slowly over [0, period / q) for CI / period = p / q; the stamps follow it within 2.5 ms (2 ms but
-    where CI / period is within ~1e-4 of p / q and the floor sweeps slowest: up to 2.06 ms seen in a
-    1044-case sweep; hypothesis found 2.31 ms at 45 ms, drift 1.0000322, seed 160).
+    slowly over [0, period / q) for CI / period = p / q; the stamps follow it within 3 ms (measured:
+    9000 random cases, 0.1 % above 2 ms, at most 2.30; a dense sweep where CI / period is within 2e-4
+    of 9/4, 12060 cases, at most 2.64; hypothesis found 2.31 at 45 ms, drift 1.0000322, seed 160).
     """
     period = 0.02 * drift
     t, a = synth(1500, period, ci_s=ci, jitter_s=0.0005, seed=seed)
     est, _, n_lost = DeviceClock().process(a)
     q = {0.0075: 8, 0.015: 4, 0.045: 4}[ci]
     err = offset_error(t, a, est)[200:]
-    assert np.max(np.abs(err)) < 0.02 / q + 0.0025
+    assert np.max(np.abs(err)) < 0.02 / q + 0.003
     steps = np.diff(est[200:])
     assert np.median(np.abs(steps - period)) < 0.0005  # arrival steps are 0 or ~ci
     assert np.median(np.abs(np.diff(a[200:]) - period)) > 4 * np.median(np.abs(steps - period))

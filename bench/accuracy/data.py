@@ -86,26 +86,54 @@ def available() -> bool:
     return DATA_ROOT.is_dir()
 
 
-def diodem_trials() -> list[str]:
-    """The DIODEM trials present (folders under ``diodem/`` holding ``omc.csv``), sorted."""
+def _natural_key(name: str) -> list[int | str]:
+    """Sort key that orders ``trial2`` before ``trial10``."""
+    return [int(p) if p.isdigit() else p for p in re.split(r"(\d+)", name)]
+
+
+def diodem_trials(rigid: bool | None = None) -> list[str]:
+    """The DIODEM trials present (folders under ``diodem/`` holding ``omc.csv`` and the IMU file of
+    that mounting: ``imu_rigid.csv`` for ``rigid``, ``imu_nonrigid.csv`` for not; either when None),
+    in natural order."""
     base = DATA_ROOT / "diodem"
-    return sorted(p.parent.name for p in base.glob("*/omc.csv")) if base.is_dir() else []
+    if not base.is_dir():
+        return []
+    names = {
+        True: ("imu_rigid.csv",),
+        False: ("imu_nonrigid.csv",),
+        None: ("imu_rigid.csv", "imu_nonrigid.csv"),
+    }
+    found = [
+        p.parent.name
+        for p in base.glob("*/omc.csv")
+        if any((p.parent / name).is_file() for name in names[rigid])
+    ]
+    return sorted(found, key=_natural_key)
 
 
 def openaxes_runs() -> list[str]:
-    """The OpenAXES runs present (folders under ``openaxes/`` holding ``imu_radius.csv``), sorted."""
+    """The OpenAXES runs present (folders under ``openaxes/`` holding ``imu_radius.csv``), in natural
+    order."""
     base = DATA_ROOT / "openaxes"
-    return sorted(p.parent.name for p in base.glob("*/imu_radius.csv")) if base.is_dir() else []
+    return (
+        sorted((p.parent.name for p in base.glob("*/imu_radius.csv")), key=_natural_key)
+        if base.is_dir()
+        else []
+    )
 
 
 def _sampling_hz(path: Path) -> float:
     """The ``# sampling frequency: F`` first line of a DIODEM file (Hz)."""
     with path.open() as f:
         first = f.readline()
-    m = re.match(r"#\s*sampling frequency:\s*([0-9.]+)", first)
-    if not m or not float(m.group(1)) > 0:
+    m = re.match(r"#\s*sampling frequency:\s*(\S+)\s*$", first)
+    try:
+        hz = float(m.group(1)) if m else float("nan")
+    except ValueError:
+        hz = float("nan")
+    if not hz > 0:
         raise ValueError(f"{path}, line 1: expected '# sampling frequency: <Hz>', got {first.strip()!r}")
-    return float(m.group(1))
+    return hz
 
 
 def _read_csv(path: Path, skiprows: int = 0) -> pd.DataFrame:

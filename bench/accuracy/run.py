@@ -230,6 +230,9 @@ def main(argv: list[str] | None = None) -> int:
         sync = not args.no_sync
         for trial in data.diodem_trials():
             for rigid, label in ((True, "rigid IMUs"), (False, "foam-mounted IMUs")):
+                if trial not in data.diodem_trials(rigid):
+                    print(f"# DIODEM {trial}: no {label} file, skipped", file=sys.stderr)
+                    continue
                 trials = data.load_diodem(rigid, trial, sync=sync, interval_convention=not args.instant_sync)
                 off = trials[0].meta["sync_offset_ms"]
                 state = "removed" if sync else "kept"

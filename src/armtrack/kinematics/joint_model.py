@@ -62,7 +62,7 @@ from armtrack.kinematics.elbow2dof import (
     decimation_stride,
 )
 from armtrack.kinematics.heading import HeadingCorrection, OnlineHeadingCorrector, correct_heading_offline
-from armtrack.kinematics.online_stage import OnlineStage, check_sample
+from armtrack.kinematics.online_stage import OnlineStage
 
 FloatArray = NDArray[np.float64]
 
@@ -272,13 +272,18 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
     2-DoF alone 25.6 deg, the hinge filter alone 5.7). Before the first comparison (the hinge filter
     has not started, or too few samples have both correcting) the 2-DoF filter's output is used only
     where its latest re-fit explains the motion it was fitted on within its own noise model
-    (:attr:`OnlineElbowHeadingCorrector.fit_residual` <= 1, the offline check's rule); else the hinge
-    filter's, else none: the forearm's own 6D heading, reported as uncorrected. On a Myo arm its band
+    (:attr:`OnlineElbowHeadingCorrector.fit_residual` <= 1, the offline check's rule; once accepted it
+    stays in use until the comparison decides, so a started correction is not withdrawn); else the
+    hinge filter's, else none: the forearm's own 6D heading, reported as uncorrected. On a Myo arm its band
     priors make the first fits right and they pass (simulated arms, 8 motions, rigid and soft:
     <= 0.43); on IMUs mounted otherwise a first 2-DoF output 50-120 deg off fails it (real hinges:
     3.4-37 on three DIODEM pairs throughout, 18 on the first fit of a fourth; the pairs whose first
     2-DoF output was right: <= 0.09). Those three pairs were 4.8 / 11.8 / 8.2 deg with the 2-DoF
-    output used from its start, and are now as the hinge filter alone (1.3 / 7.3 / 5.7).
+    output used from its start, and are now as the hinge filter alone (1.3 / 7.3 / 5.7). That gain
+    is there because those rigs' IMUs start with close 6D headings (uncorrected 5-14 deg off in those
+    seconds); where the two headings start at random, uncorrected is no better on average than the
+    rejected output (synthetic random-start hinges), and what the check buys is that the output
+    says it is uncorrected instead of passing a 2-DoF heading that fails its own model as corrected.
 
     Interface as the two filters: :meth:`update` (one sample) returns the corrected
     ``q_world_from_forearm`` (4,), :meth:`process` does arrays; :attr:`delta_rad` (rad) is the heading
@@ -305,6 +310,7 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
         self.switches: list[tuple[float, str]] = []
         self._moves_in_use: list[tuple[str, int]] = []  # (model, index in its filter's axes_moves)
         self._choice: str | None = None  # the residual comparison's latest verdict (None: none yet)
+        self._elbow_accepted = False  # the 2-DoF output passed its check before the first comparison
         self._clock = hm.StartClock()
         self._stride = max(1, round(1.0 / (CHOICE_RATE_HZ * self.dt_s)))
         self._count = 0
@@ -344,9 +350,10 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
         q_f = np.asarray(q_world_from_forearm, dtype=float)
         g_u = np.asarray(gyr_upper, dtype=float)
         g_f = np.asarray(gyr_forearm, dtype=float)
-        check_sample(self._clock.samples, q_u, q_f, g_u, g_f, acc_upper, acc_forearm, dt)
-        self._clock.tick(dt)
+        # the 2-DoF filter checks the sample (check_sample) before any state changes, here or in it;
+        # the hinge filter's identical check then passes
         self.elbow.update(q_u, q_f, g_u, g_f, acc_upper, acc_forearm, dt)
+        self._clock.tick(dt)
         self.hinge.update(q_u, q_f, g_u, g_f, acc_upper, acc_forearm, dt)
         if self._count % self._stride == 0:
             both = self.elbow.initialized and self.hinge.initialized
@@ -387,10 +394,13 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
 
     def _model_in_use(self) -> str | None:
         elbow_on, hinge_on = self.elbow.initialized, self.hinge.initialized
-        # before the first comparison: the 2-DoF filter only where its latest re-fit explains the motion
-        # it was fitted on within its noise model (the offline check's rule); else the hinge filter, or
-        # (before that starts) no correction
-        elbow_fits = not self.elbow.fit_residual > 1.0  # nan (no motion): nothing against it
+        # before the first comparison: the 2-DoF filter once a re-fit of it has explained the motion it
+        # was fitted on within its noise model (the offline check's rule; nan, no motion: nothing
+        # against it); kept from then on, so that a correction once started is not withdrawn until the
+        # comparison decides; else the hinge filter, or (before that starts) no correction
+        if elbow_on and not self._elbow_accepted:
+            self._elbow_accepted = not self.elbow.fit_residual > 1.0
+        elbow_fits = self._elbow_accepted
         if elbow_on and hinge_on:
             if self._choice is None:
                 return "elbow" if elbow_fits else "hinge"

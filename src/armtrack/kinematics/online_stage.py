@@ -24,6 +24,9 @@ FloatArray = NDArray[np.float64]
 UpdateFn = Callable[..., FloatArray]
 
 
+_WIDTHS = (4, 4, 3, 3, 3, 3)  # check_sample's inputs: two quaternions, two rates, two accelerations
+
+
 def check_sample(
     sample: int,
     q_world_from_upper: FloatArray,
@@ -39,9 +42,24 @@ def check_sample(
     has taken before) is named in the message. Called before any state changes, so a stage that
     raised can be fed the next sample as if the bad one had not come.
 
-    One sum per array on the good path (a NaN or inf anywhere makes it non-finite): a few
-    microseconds, beside the ~50 us of the cheapest stage.
+    Good path: one Python sum over all values (a NaN or inf anywhere makes it non-finite), 2-4 us per
+    call; the per-array pass below only runs to name what is wrong.
     """
+    total = 0.0
+    for a, width in zip(
+        (q_world_from_upper, q_world_from_forearm, gyr_upper, gyr_forearm, acc_upper, acc_forearm),
+        _WIDTHS,
+        strict=True,
+    ):
+        if a is None:
+            continue
+        arr = np.asarray(a)
+        if arr.shape != (width,):
+            break
+        total += sum(arr.tolist())
+    else:
+        if math.isfinite(total) and math.isfinite(dt_s) and dt_s > 0:
+            return
     for name, a, width in (
         ("q_world_from_upper", q_world_from_upper, 4),
         ("q_world_from_forearm", q_world_from_forearm, 4),
@@ -55,7 +73,7 @@ def check_sample(
         arr = np.asarray(a)
         if arr.shape != (width,):
             raise ValueError(f"{name} at sample {sample} must have shape ({width},), got {arr.shape}")
-        if not math.isfinite(float(arr.sum())):
+        if not np.isfinite(arr).all():
             raise ValueError(
                 f"{name} at sample {sample} has non-finite values {arr.tolist()}; expected finite"
             )
@@ -89,7 +107,12 @@ def run_stage(
         tt = np.asarray(t, dtype=float)
         if tt.shape != (n,):
             raise ValueError(f"t must have shape ({n},), got {tt.shape}")
-        dts = [None, *np.diff(tt).tolist()]
+        if not np.isfinite(tt).all():
+            raise ValueError(f"t has non-finite values at sample {int(np.argmax(~np.isfinite(tt)))}")
+        steps = np.diff(tt)
+        if n > 1 and not (steps > 0).all():
+            raise ValueError(f"t must increase strictly (sample {int(np.argmax(steps <= 0)) + 1})")
+        dts = [None, *steps.tolist()]
     out = np.empty((n, 4))
     for i in range(n):
         out[i] = update(

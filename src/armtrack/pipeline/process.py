@@ -229,9 +229,10 @@ def online_model_note(model_s: dict[str, float], switches: list[tuple[float, str
     share = f"{pct:.0f}%" if pct >= 1.0 else "under 1%"
     to_hinge = [f"{t_s:.0f}" for t_s, m in switches if m == "hinge"]
     return (
-        f"online heading correction: the last minute of motion was a hinge (no forearm rotation about"
-        f" its own axis) for {share} of the corrected rows, where the hinge model was used (from"
-        f" {', '.join(to_hinge)} s after the first sample); the 2-DoF elbow model elsewhere"
+        f"online heading correction: the hinge model was used for {share} of the corrected rows (from"
+        f" {', '.join(to_hinge)} s after the first sample), where the last minute of motion was a hinge"
+        " (no forearm rotation about its own axis) or, before the first comparison, where the 2-DoF fit"
+        " did not explain its own motion; the 2-DoF elbow model elsewhere"
     )
 
 
