@@ -344,20 +344,38 @@ def _weighted_median(v: FloatArray, w: FloatArray) -> float:
     return float(v[order][np.searchsorted(cw, 0.5 * cw[-1])])
 
 
-def decimation_stride(t: FloatArray, rate_hz: float) -> int:
-    """Sample step that brings ``t``'s rate down to at most about ``rate_hz`` (1 for a single sample)."""
-    return max(1, round(1.0 / (rate_hz * float(np.median(np.diff(t)))))) if len(t) > 1 else 1
+def median_step(t: FloatArray) -> float:
+    """Median step (s) of the sample times ``t`` (at least two samples): the nominal sample period.
+
+    An O(N) pass over the whole series: the offline correction takes it once per recording and
+    hands it down (``step_s`` arguments) rather than recomputing it at every stage.
+    """
+    return float(np.median(np.diff(t)))
 
 
-def _fit_indices(t: FloatArray, gyr_u: FloatArray, gyr_f: FloatArray) -> NDArray[np.intp]:
+def decimation_stride(t: FloatArray, rate_hz: float, step_s: float | None = None) -> int:
+    """Sample step that brings ``t``'s rate down to at most about ``rate_hz`` (1 for a single sample).
+
+    ``step_s``: :func:`median_step` of ``t`` when the caller already has it (computed here otherwise).
+    """
+    if len(t) <= 1:
+        return 1
+    step = median_step(t) if step_s is None else step_s
+    return max(1, round(1.0 / (rate_hz * step)))
+
+
+def _fit_indices(
+    t: FloatArray, gyr_u: FloatArray, gyr_f: FloatArray, step_s: float | None = None
+) -> NDArray[np.intp]:
     """Bounded, informative indices for the axis search (O(N) vectorised, the search then O(1)).
 
     All samples decimated to :data:`FIT_RATE_HZ`; beyond :data:`MAX_FIT_SAMPLES` of them, whole
     :data:`WINDOW_S` windows: the recording is cut into as many equal stretches as windows fit, and
     each contributes its most excited window (largest sum of both sensors' capped rates), so the
     samples are spread over the recording and the heading stays continuous inside each window.
+    ``step_s``: :func:`median_step` of ``t`` when known.
     """
-    idx = np.arange(0, len(t), decimation_stride(t, FIT_RATE_HZ))
+    idx = np.arange(0, len(t), decimation_stride(t, FIT_RATE_HZ, step_s))
     if len(idx) <= MAX_FIT_SAMPLES:
         return idx
     _, bounds = _windows(t[idx])
@@ -371,7 +389,7 @@ def _fit_indices(t: FloatArray, gyr_u: FloatArray, gyr_f: FloatArray) -> NDArray
     return np.concatenate([idx[bounds[k] : bounds[k + 1]] for k in chosen])
 
 
-def _window_forms(t, q_u, q_f, gyr_u, gyr_f):
+def _window_forms(t, q_u, q_f, gyr_u, gyr_f, step_s: float | None = None):
     """Per :data:`WINDOW_S` window, the gyro residual's cost as a function of twist and heading.
 
     On the samples decimated to :data:`SMOOTH_RATE_HZ`, the residual of the flexion-axis twist
@@ -379,9 +397,9 @@ def _window_forms(t, q_u, q_f, gyr_u, gyr_f):
     c_z)`` with ``u = (cos delta, sin delta, 1)`` (as :func:`_twist_search`, uncapped), so a window's
     cost is ``u^T M(alpha) u`` with ``M = cos^2 Syy + sin^2 Szz + cos sin Syz`` from three 3x3 sums.
     Returns ``(window start times (W,), syy, szz, syz (W, 3, 3))``, normalised by the noise model
-    (variances inflated by the correlation time).
+    (variances inflated by the correlation time). ``step_s``: :func:`median_step` of ``t`` when known.
     """
-    idx = np.arange(0, len(t), decimation_stride(t, SMOOTH_RATE_HZ))
+    idx = np.arange(0, len(t), decimation_stride(t, SMOOTH_RATE_HZ, step_s))
     t, q_u, q_f, gyr_u, gyr_f = t[idx], q_u[idx], q_f[idx], gyr_u[idx], gyr_f[idx]
     dt = float(np.median(np.diff(t)))
     scale = 1.0 / math.sqrt(max(hm.CORRELATION_TIME_S / dt, 1.0))
@@ -491,7 +509,7 @@ def _twist_moves(block, alpha, gap, wcost) -> list[tuple[int, float]]:
     return moves
 
 
-def slide_splits(t, q_u, q_f, gyr_u, gyr_f) -> list[tuple[float, float]]:
+def slide_splits(t, q_u, q_f, gyr_u, gyr_f, step_s: float | None = None) -> list[tuple[float, float]]:
     """Where a band slid round the arm: ``[(time s, angle rad), ...]`` (checked arrays).
 
     The flexion axis' twist in the upper band's frame per :data:`SLIDE_BLOCK_S` block
@@ -501,9 +519,10 @@ def slide_splits(t, q_u, q_f, gyr_u, gyr_f) -> list[tuple[float, float]]:
     split at the window boundary between them that best separates the old twist from the new. Not
     seen: a slide of the forearm band about its own axis (the pronation axis is that axis), and one
     while the twist is not identified (an upper arm hanging still: the band's turn is then a heading
-    step, and splitting there does not help, since each part's twist is as unknown).
+    step, and splitting there does not help, since each part's twist is as unknown). ``step_s``:
+    :func:`median_step` of ``t`` when known.
     """
-    t_win, syy, szz, syz = _window_forms(t, q_u, q_f, gyr_u, gyr_f)
+    t_win, syy, szz, syz = _window_forms(t, q_u, q_f, gyr_u, gyr_f, step_s)
     if len(t_win) < 2:
         return []
     wcost = _form_cost(syy, szz, syz, _twist_grid(), np.linspace(-np.pi, np.pi, DELTA_BINS, endpoint=False))
@@ -529,10 +548,14 @@ def estimate_elbow_axes_2dof(
     return _estimate_axes(*_inputs(t, q_world_from_upper, q_world_from_forearm, gyr_upper, gyr_forearm))
 
 
-def _estimate_axes(t, q_u, q_f, gyr_u, gyr_f) -> Elbow2DofAxes:
-    """:func:`estimate_elbow_axes_2dof` on checked arrays."""
-    idx = _fit_indices(t, gyr_u, gyr_f)
-    dt_fit = float(np.median(np.diff(t[idx]))) if len(idx) > 1 else float(np.median(np.diff(t)))
+def _estimate_axes(t, q_u, q_f, gyr_u, gyr_f, step_s: float | None = None) -> Elbow2DofAxes:
+    """:func:`estimate_elbow_axes_2dof` on checked arrays (``step_s``: :func:`median_step` of ``t`` when
+    known)."""
+    idx = _fit_indices(t, gyr_u, gyr_f, step_s)
+    if len(idx) > 1:
+        dt_fit = median_step(t[idx])
+    else:
+        dt_fit = median_step(t) if step_s is None else step_s
     axes, _, _, _ = _fit(t[idx], q_u[idx], q_f[idx], gyr_u[idx], gyr_f[idx], dt_fit, None)
     return axes
 
@@ -558,6 +581,8 @@ def correct_heading_elbow_offline(
     acc_upper: ArrayLike | None = None,
     acc_forearm: ArrayLike | None = None,
     axes: Elbow2DofAxes | None = None,
+    *,
+    step_s: float | None = None,
 ) -> ElbowHeadingCorrection:
     """Correct the forearm's heading over a whole recording with the 2-DoF elbow (non-causal).
 
@@ -567,15 +592,17 @@ def correct_heading_elbow_offline(
     evaluated at every sample; ``weight`` of a sample is that of the last smoothed sample before it.
     With ``axes`` None and at least two :data:`SLIDE_BLOCK_S` blocks, a band that slid round the arm
     (:func:`slide_splits`) splits the recording into parts corrected on their own (``axes_moves``).
-    Cost: a few vectorised passes over the N samples plus work bounded per knot.
+    Cost: a few vectorised passes over the N samples plus work bounded per knot. ``step_s``:
+    :func:`median_step` of ``t`` when the caller has it (computed once here otherwise).
     """
     t, q_u, q_f, gyr_u, gyr_f = _inputs(t, q_world_from_upper, q_world_from_forearm, gyr_upper, gyr_forearm)
     acc = _accelerations(len(t), acc_upper, acc_forearm)
+    step = median_step(t) if step_s is None else step_s
     if axes is None and t[-1] - t[0] >= 2 * SLIDE_BLOCK_S:
-        splits = slide_splits(t, q_u, q_f, gyr_u, gyr_f)
+        splits = slide_splits(t, q_u, q_f, gyr_u, gyr_f, step)
         if splits:
-            return _correct_in_parts(t, q_u, q_f, gyr_u, gyr_f, [ts for ts, _ in splits], acc)
-    return _correct_offline(t, q_u, q_f, gyr_u, gyr_f, axes, acc)
+            return _correct_in_parts(t, q_u, q_f, gyr_u, gyr_f, [ts for ts, _ in splits], acc, step)
+    return _correct_offline(t, q_u, q_f, gyr_u, gyr_f, axes, acc, step)
 
 
 def _accelerations(n: int, acc_u: ArrayLike | None, acc_f: ArrayLike | None) -> FloatArray | None:
@@ -586,14 +613,22 @@ def _accelerations(n: int, acc_u: ArrayLike | None, acc_f: ArrayLike | None) -> 
 
 
 def _correct_in_parts(
-    t, q_u, q_f, gyr_u, gyr_f, split_s: list[float], acc: FloatArray | None = None
+    t,
+    q_u,
+    q_f,
+    gyr_u,
+    gyr_f,
+    split_s: list[float],
+    acc: FloatArray | None = None,
+    step_s: float | None = None,
 ) -> ElbowHeadingCorrection:
     """:func:`_correct_offline` on each part between the ``split_s`` times (s), joined.
 
     A split closer than :data:`MIN_PART_S` to the start, the end or the split before it is dropped
     (too little motion to fit a part's axes). The moves reported are the angles between consecutive
     parts' fitted flexion axes; ``axes`` are those of the longest part whose axes are identified
-    (else of the longest part).
+    (else of the longest part). ``step_s``: :func:`median_step` of the whole ``t`` when known (each
+    part has its own).
     """
     cuts = [0]
     for ts in split_s:
@@ -602,7 +637,7 @@ def _correct_in_parts(
             cuts.append(c)
     cuts.append(len(t))
     if len(cuts) == 2:
-        return _correct_offline(t, q_u, q_f, gyr_u, gyr_f, None, acc)
+        return _correct_offline(t, q_u, q_f, gyr_u, gyr_f, None, acc, step_s)
     parts = [
         _correct_offline(
             t[a:b], q_u[a:b], q_f[a:b], gyr_u[a:b], gyr_f[a:b], None, None if acc is None else acc[a:b]
@@ -629,13 +664,23 @@ def _correct_in_parts(
 
 
 def _correct_offline(
-    t, q_u, q_f, gyr_u, gyr_f, axes: Elbow2DofAxes | None, acc: FloatArray | None = None
+    t,
+    q_u,
+    q_f,
+    gyr_u,
+    gyr_f,
+    axes: Elbow2DofAxes | None,
+    acc: FloatArray | None = None,
+    step_s: float | None = None,
 ) -> ElbowHeadingCorrection:
     """One set of axes for the whole of ``t`` (checked arrays); with the accelerometers (``acc``
-    ``(N, 6)``, upper then forearm) the mirror twin is resolved (:mod:`armtrack.kinematics.elbow_twin`)."""
+    ``(N, 6)``, upper then forearm) the mirror twin is resolved (:mod:`armtrack.kinematics.elbow_twin`).
+    ``step_s``: :func:`median_step` of ``t`` when known."""
+    if step_s is None:
+        step_s = median_step(t)
     if axes is None:
-        axes = _estimate_axes(t, q_u, q_f, gyr_u, gyr_f)
-    idx = np.arange(0, len(t), decimation_stride(t, SMOOTH_RATE_HZ))
+        axes = _estimate_axes(t, q_u, q_f, gyr_u, gyr_f, step_s)
+    idx = np.arange(0, len(t), decimation_stride(t, SMOOTH_RATE_HZ, step_s))
     if len(idx) < 2:
         idx = np.arange(len(t))
     ts = t[idx]

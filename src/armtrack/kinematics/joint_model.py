@@ -60,6 +60,7 @@ from armtrack.kinematics.elbow2dof import (
     OnlineElbowHeadingCorrector,
     correct_heading_elbow_offline,
     decimation_stride,
+    median_step,
 )
 from armtrack.kinematics.heading import HeadingCorrection, OnlineHeadingCorrector, correct_heading_offline
 from armtrack.kinematics.online_stage import OnlineStage
@@ -103,10 +104,19 @@ def correct_heading_elbow_or_hinge(
     acc_forearm: ArrayLike | None = None,
 ) -> ElbowOrHingeCorrection:
     """Offline heading correction with the elbow model the motion identifies (module docstring)."""
-    elbow = correct_heading_elbow_offline(
-        t, q_world_from_upper, q_world_from_forearm, gyr_upper, gyr_forearm, acc_upper, acc_forearm
-    )
     tt = np.asarray(t, dtype=float)
+    # the median sample step, once for every stage (the elbow correction checks ``t`` itself)
+    step_s = median_step(tt) if tt.ndim == 1 and len(tt) > 1 else None
+    elbow = correct_heading_elbow_offline(
+        t,
+        q_world_from_upper,
+        q_world_from_forearm,
+        gyr_upper,
+        gyr_forearm,
+        acc_upper,
+        acc_forearm,
+        step_s=step_s,
+    )
     q_u, q_f = np.asarray(q_world_from_upper, dtype=float), np.asarray(q_world_from_forearm, dtype=float)
     w_u, w_f = np.asarray(gyr_upper, dtype=float), np.asarray(gyr_forearm, dtype=float)
     acc = (
@@ -114,7 +124,7 @@ def correct_heading_elbow_or_hinge(
     )
     hinge: HeadingCorrection | None = None
     if elbow.axes.excited:
-        found = _hinge_on_check_minute(tt, q_u, q_f, w_u, w_f, acc, elbow)
+        found = _hinge_on_check_minute(tt, q_u, q_f, w_u, w_f, acc, elbow, step_s)
         if found is None:
             return _elbow_kept(elbow, None, "")
         hinge, whole = found
@@ -158,12 +168,14 @@ def _hinge_on_check_minute(
     w_f: FloatArray,
     acc: tuple[NDArray[np.float64], NDArray[np.float64]] | None,
     elbow: ElbowHeadingCorrection,
+    step_s: float | None = None,
 ) -> tuple[HeadingCorrection, bool] | None:
     """The check of identified 2-DoF axes (module docstring) on the most informative minute: None when
     the 2-DoF result stands; else the hinge correction of that minute, and whether that minute is the
-    whole recording at its own rate (then it is the hinge correction of the recording)."""
-    block = _check_block(t, q_u, elbow.q_world_from_forearm, w_u, w_f)
-    b = slice(block.start, block.stop, decimation_stride(t, CHECK_RATE_HZ))
+    whole recording at its own rate (then it is the hinge correction of the recording). ``step_s``:
+    the median sample step of ``t`` when known."""
+    block = _check_block(t, q_u, elbow.q_world_from_forearm, w_u, w_f, step_s)
+    b = slice(block.start, block.stop, decimation_stride(t, CHECK_RATE_HZ, step_s))
     j1, j2 = elbow.axes.flexion_upper, elbow.axes.pronation_forearm
     q_fe = elbow.q_world_from_forearm[b]
     if em.normalised_residual(q_u[b], q_fe, w_u[b], w_f[b], j1, j2) <= 1.0:
@@ -179,13 +191,21 @@ def _hinge_on_check_minute(
     return hinge, block == range(len(t)) and b.step == 1
 
 
-def _check_block(t: FloatArray, q_u: FloatArray, q_f: FloatArray, w_u: FloatArray, w_f: FloatArray) -> range:
+def _check_block(
+    t: FloatArray,
+    q_u: FloatArray,
+    q_f: FloatArray,
+    w_u: FloatArray,
+    w_f: FloatArray,
+    step_s: float | None = None,
+) -> range:
     """Samples of the recording's most informative :data:`CHECK_BLOCK_S` (all of a shorter one): the
-    block with the largest mean squared relative rate of the 2-DoF result (sampled at ~5 Hz)."""
+    block with the largest mean squared relative rate of the 2-DoF result (sampled at ~5 Hz).
+    ``step_s``: the median sample step of ``t`` when known."""
     n = len(t)
     if n < 2 or t[-1] - t[0] <= CHECK_BLOCK_S:
         return range(n)
-    step = max(1, round(0.2 / float(np.median(np.diff(t)))))
+    step = max(1, round(0.2 / (median_step(t) if step_s is None else step_s)))
     idx = np.arange(0, n, step)
     q_uf = qmult(qconj(q_u[idx]), q_f[idx])
     rel2 = np.sum((qrotate(q_uf, w_f[idx]) - w_u[idx]) ** 2, axis=1)
