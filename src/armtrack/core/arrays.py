@@ -1,5 +1,5 @@
-"""Validation of the sample arrays every stage takes (one clear error naming the array and sample), and
-the runs of a boolean mask."""
+"""Validation of the sample arrays every stage takes (one clear error naming the array and sample), the
+runs of a boolean mask, and the per-row norm of a 3-vector series."""
 
 from __future__ import annotations
 
@@ -24,6 +24,17 @@ def check_series(name: str, a: ArrayLike, n: int | None = None, width: int = 3) 
         bad = ~finite.all(axis=1)
         raise ValueError(f"{name} has non-finite values at sample {int(np.argmax(bad))}")
     return arr
+
+
+def row_norm(v: ArrayLike) -> FloatArray:
+    """Euclidean norm of each row of ``v`` ``(N, 3)``: ``np.linalg.norm(v, axis=1)`` bit for bit.
+
+    The same squares summed in the same order (``(x^2 + y^2) + z^2``, as numpy's reduction over the
+    row), written out: numpy's reduction over a length-3 axis costs about three times as much.
+    """
+    a = np.asarray(v, dtype=float)
+    x, y, z = a[:, 0], a[:, 1], a[:, 2]
+    return np.sqrt(x * x + y * y + z * z)
 
 
 def true_runs(mask: ArrayLike) -> list[tuple[int, int]]:

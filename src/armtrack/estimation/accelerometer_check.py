@@ -26,7 +26,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from armtrack.core.arrays import check_series, true_runs
+from armtrack.core.arrays import check_series, row_norm, true_runs
 from armtrack.core.recording import GRAVITY_M_S2
 
 REST_RATE_RAD_S = math.radians(2.0)
@@ -54,14 +54,14 @@ class AccelerometerCheck:
 
 def still_mask(acc: NDArray[np.float64], gyr: NDArray[np.float64], dt_s: float) -> NDArray[np.bool_]:
     """Samples inside still runs (see module docstring)."""
-    slow = np.linalg.norm(gyr, axis=1) < REST_RATE_RAD_S
+    slow = row_norm(gyr) < REST_RATE_RAD_S
     out = np.zeros(len(acc), dtype=bool)
     min_len = max(2, math.ceil(MIN_RUN_S / dt_s))
     for a, b in true_runs(slow):
         if b - a < min_len:
             continue
         run = acc[a:b]
-        calm = np.linalg.norm(run - np.median(run, axis=0), axis=1) < REST_ACC_M_S2
+        calm = row_norm(run - np.median(run, axis=0)) < REST_ACC_M_S2
         out[a:b] = calm
     return out
 
@@ -78,7 +78,7 @@ def rest_norm_check(
     rest_s = float(rest.sum()) * dt_s
     if rest_s < MIN_REST_S:
         return None
-    norm = float(np.median(np.linalg.norm(acc[rest], axis=1)))
+    norm = float(np.median(row_norm(acc[rest])))
     dev = norm / GRAVITY_M_S2 - 1.0
     check = AccelerometerCheck(norm, dev, rest_s, None)
     if abs(dev) <= TOLERANCE:

@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from armtrack.core.arrays import check_series as _check_rates
+from armtrack.core.arrays import row_norm
 from armtrack.core.quat import qrotate
 from armtrack.kinematics.joint_centre import estimate_joint_centre, joint_centre_acceleration
 
@@ -167,9 +168,7 @@ def _fit_from(w_u: FloatArray, w_f: FloatArray, ju: FloatArray, jf: FloatArray, 
 
 def moving_mask(w_u: FloatArray, w_f: FloatArray) -> NDArray[np.bool_]:
     """Samples where either sensor turns faster than :data:`MOVING_RATE_RAD_S` (``(N, 3)`` rad/s each)."""
-    return (np.linalg.norm(w_u, axis=1) > MOVING_RATE_RAD_S) | (
-        np.linalg.norm(w_f, axis=1) > MOVING_RATE_RAD_S
-    )
+    return (row_norm(w_u) > MOVING_RATE_RAD_S) | (row_norm(w_f) > MOVING_RATE_RAD_S)
 
 
 def fix_axis_signs(

@@ -46,6 +46,7 @@ from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
 from armtrack.core.anatomy import Q_SEGMENT_FROM_SENSOR_DEFAULT, Q_WORLD_FROM_REF, X_AXIS, Y_AXIS, Z_AXIS
+from armtrack.core.arrays import row_norm
 from armtrack.core.quat import (
     canonical,
     heading_quat,
@@ -509,9 +510,7 @@ def _flexion_from_gravity(
 
 
 def _static_mask(acc: FloatArray, gyr: FloatArray, gyr_max: float = STATIC_GYR_MAX_RAD_S) -> FloatArray:
-    return (np.abs(np.linalg.norm(acc, axis=1) - GRAVITY_M_S2) < STATIC_ACC_TOL_M_S2) & (
-        np.linalg.norm(gyr, axis=1) < gyr_max
-    )
+    return (np.abs(row_norm(acc) - GRAVITY_M_S2) < STATIC_ACC_TOL_M_S2) & (row_norm(gyr) < gyr_max)
 
 
 def resolve_flexion_signs(
@@ -1002,7 +1001,7 @@ def _auto_from_orientations(
     ``axes``: the heading corrector's axes in the unmirrored sensor frames (mirrored here for ``side``);
     used instead of the fit when ``axes.excited``.
     """
-    rate = np.linalg.norm(gyr_u, axis=1) + np.linalg.norm(gyr_f, axis=1)  # NaN rows are never picked
+    rate = row_norm(gyr_u) + row_norm(gyr_f)  # NaN rows are never picked
     idx = _excitation_subsample(rate)
     idx = idx[np.isfinite(qwu[idx]).all(axis=1) & np.isfinite(qwf[idx]).all(axis=1)]
     uni = _uniform_subsample(len(qwu), SIGN_MAX_SAMPLES)
@@ -1167,7 +1166,7 @@ def _finish_auto(
         hang = (
             (y_w[:, 2] > math.cos(HANGING_MAX_RAD))
             & np.all(np.isfinite(x_w), axis=1)
-            & (np.linalg.norm(gyr_u, axis=1) < STATIC_GYR_MAX_RAD_S)
+            & (row_norm(gyr_u) < STATIC_GYR_MAX_RAD_S)
         )
         sel = x_w[hang] if hang.sum() >= 10 else x_w[np.all(np.isfinite(x_w), axis=1)]
         if len(sel):

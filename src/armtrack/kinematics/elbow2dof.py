@@ -58,6 +58,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from armtrack.core.arrays import check_series as _check
+from armtrack.core.arrays import row_norm
 from armtrack.core.quat import heading_quat, qconj, qmult, qrotate, turn_heading
 from armtrack.estimation.vqf_estimator import offline_orientation
 from armtrack.kinematics import elbow2dof_model as em
@@ -279,9 +280,7 @@ def _fit(t, q_u, q_f, gyr_u, gyr_f, dt, axes: Elbow2DofAxes | None):
     inflation = max(hm.CORRELATION_TIME_S / dt, 1.0)
     sig = em.sigmas(gyr_u, gyr_f)
     ex = np.array([1.0, 0.0, 0.0])
-    moving = (np.linalg.norm(gyr_u, axis=1) > MOVING_RATE_RAD_S) | (
-        np.linalg.norm(gyr_f, axis=1) > MOVING_RATE_RAD_S
-    )
+    moving = (row_norm(gyr_u) > MOVING_RATE_RAD_S) | (row_norm(gyr_f) > MOVING_RATE_RAD_S)
     moving_s = float(moving.sum()) * dt
     if axes is None:
         alpha, delta, gap = _twist_search(t, q_u, q_f, gyr_u, gyr_f, sig, inflation)
@@ -317,7 +316,7 @@ def _fit(t, q_u, q_f, gyr_u, gyr_f, dt, axes: Elbow2DofAxes | None):
         coef = em.coefficients(*em.world_vectors(q_u, q_f, gyr_u, gyr_f, j1, j2), c_axes)
         knots, delta, wts = em.smooth_heading(t, coef, sig, knots, KNOT_S, inflation, rest=rest)
     r, _ = em.evaluate(coef, delta)
-    rel = np.linalg.norm(qrotate(qmult(heading_quat(delta), q_f), gyr_f) - qrotate(q_u, gyr_u), axis=1)
+    rel = row_norm(qrotate(qmult(heading_quat(delta), q_f), gyr_f) - qrotate(q_u, gyr_u))
     if moving.sum() >= 2:
         rms_rel = max(float(np.sqrt(np.mean(rel[moving] ** 2))), 1e-9)
         quality = float(np.clip(1 - np.sqrt(np.mean(r[moving, 0] ** 2)) / rms_rel, 0, 1))
@@ -379,8 +378,8 @@ def _fit_indices(
     if len(idx) <= MAX_FIT_SAMPLES:
         return idx
     _, bounds = _windows(t[idx])
-    rate = np.minimum(np.linalg.norm(gyr_u[idx], axis=1), EXCITATION_CAP_RAD_S) + np.minimum(
-        np.linalg.norm(gyr_f[idx], axis=1), EXCITATION_CAP_RAD_S
+    rate = np.minimum(row_norm(gyr_u[idx]), EXCITATION_CAP_RAD_S) + np.minimum(
+        row_norm(gyr_f[idx]), EXCITATION_CAP_RAD_S
     )
     score = np.add.reduceat(rate, bounds[:-1])
     per_window = max(1, int(np.median(np.diff(bounds))))

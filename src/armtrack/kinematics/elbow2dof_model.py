@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import solveh_banded
 
+from armtrack.core.arrays import row_norm
 from armtrack.core.quat import qconj, qmult, qrotate
 from armtrack.kinematics import heading_model as hm
 from armtrack.kinematics.axis import moving_mask
@@ -69,7 +70,7 @@ def coefficients(a1: FloatArray, q: FloatArray, w_u: FloatArray, p: FloatArray, 
 
 def sigmas(gyr_u: FloatArray, gyr_f: FloatArray) -> FloatArray:
     """``(N, 2)`` standard deviations of ``[r_g, r_o]``: noise floor plus axis error times the rates."""
-    rate = np.linalg.norm(gyr_u, axis=1) + np.linalg.norm(gyr_f, axis=1)
+    rate = row_norm(gyr_u) + row_norm(gyr_f)
     s = np.empty((len(gyr_u), 2))
     s[:, 0] = GYRO_NOISE_RAD_S + AXIS_NOISE_RAD * rate
     s[:, 1] = ORIENT_NOISE

@@ -40,7 +40,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from armtrack.core.arrays import true_runs
+from armtrack.core.arrays import row_norm, true_runs
 
 FloatArray = NDArray[np.float64]
 
@@ -69,9 +69,7 @@ PRIOR_WINDOW_S = 5.0
 
 def rest_mask(t: FloatArray, gyr_u: FloatArray, gyr_f: FloatArray) -> NDArray[np.bool_]:
     """Samples (N,) inside a rest: both rates below :data:`REST_RATE_RAD_S` for >= :data:`REST_MIN_S`."""
-    still = (np.linalg.norm(gyr_u, axis=1) < REST_RATE_RAD_S) & (
-        np.linalg.norm(gyr_f, axis=1) < REST_RATE_RAD_S
-    )
+    still = (row_norm(gyr_u) < REST_RATE_RAD_S) & (row_norm(gyr_f) < REST_RATE_RAD_S)
     out = np.zeros(len(t), dtype=bool)
     if not still.any():
         return out
