@@ -191,14 +191,17 @@ def viterbi(
     B, W, G = cost.shape
     sig = np.broadcast_to(np.asarray(step_sigma_rad, dtype=float), (max(W - 1, 0),))
     diff2 = 0.5 * hm.wrap(grid[:, None] - grid[None, :]) ** 2
+    # the transition costs of each distinct step sigma, once (windows are mostly evenly spaced)
+    sig_u, which = np.unique(sig, return_inverse=True)
+    trans = diff2[None] / (sig_u**2)[:, None, None]
     acc = cost[:, 0].copy()
     back = np.zeros((B, W, G), dtype=np.intp)
-    rows = np.arange(G)
+    batch, rows = np.arange(B)[:, None], np.arange(G)[None, :]
     for k in range(1, W):
-        tot = acc[:, None, :] + diff2[None] / sig[k - 1] ** 2  # [b, to, from]
+        tot = acc[:, None, :] + trans[which[k - 1]]  # [b, to, from]
         arg = np.argmin(tot, axis=2)
         back[:, k] = arg
-        acc = tot[np.arange(B)[:, None], rows[None, :], arg] + cost[:, k]
+        acc = tot[batch, rows, arg] + cost[:, k]
     path = np.empty((B, W), dtype=np.intp)
     path[:, -1] = np.argmin(acc, axis=1)
     total = acc[np.arange(B), path[:, -1]]
