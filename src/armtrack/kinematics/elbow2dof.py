@@ -679,14 +679,17 @@ def _correct_offline(
         step_s = median_step(t)
     if axes is None:
         axes = _estimate_axes(t, q_u, q_f, gyr_u, gyr_f, step_s)
-    idx = np.arange(0, len(t), decimation_stride(t, SMOOTH_RATE_HZ, step_s))
-    if len(idx) < 2:
-        idx = np.arange(len(t))
+    stride = decimation_stride(t, SMOOTH_RATE_HZ, step_s)
+    if len(t) <= stride:  # fewer than two smoothed samples: smooth them all
+        stride = 1
+    idx = np.arange(0, len(t), stride)
     ts = t[idx]
     dt_s = float(np.median(np.diff(ts)))
     _, _, wts_s, (t_knots, knots) = _fit(ts, q_u[idx], q_f[idx], gyr_u[idx], gyr_f[idx], dt_s, axes)
     delta = np.interp(t, t_knots, knots)
-    wts = wts_s[np.searchsorted(ts, t, side="right") - 1]
+    # the weight of the last smoothed sample at or before each sample (``t`` increases strictly, so
+    # sample i follows smoothed sample i // stride)
+    wts = np.repeat(wts_s, stride)[: len(t)]
     used = replace(axes)
     if acc is not None:
         delta, used = _resolve_twin(t, q_u, q_f, gyr_u, gyr_f, acc, delta, used)
