@@ -153,17 +153,24 @@ class ShoulderContinuity:
         r = total - p
         p, r = _wrap(p), _wrap(r)
         ok = np.isfinite(p) & np.isfinite(r)
-        out_p = np.full(n, np.nan)
-        out_r = np.full(n, np.nan)
-        if np.any(ok):
-            pp, rr = p[ok], r[ok]
-            p0, r0 = self._prev if self._prev is not None else (pp[0], rr[0])
-            # unwrap: out[i] = out[i-1] + wrap(raw[i] - out[i-1]), from the previous output on
-            out_p[ok] = p0 + np.cumsum(_wrap(np.diff(np.concatenate([[p0], pp]))))
-            out_r[ok] = r0 + np.cumsum(_wrap(np.diff(np.concatenate([[r0], rr]))))
-            self._prev = (float(out_p[ok][-1]), float(out_r[ok][-1]))
+        if ok.all():  # the common case: unwrap the whole series, no copies through the mask
+            out_p, out_r = self._unwrap(p, r)
+        else:
+            out_p = np.full(n, np.nan)
+            out_r = np.full(n, np.nan)
+            if np.any(ok):
+                out_p[ok], out_r[ok] = self._unwrap(p[ok], r[ok])
         if np.isfinite(held[-1]):
             self._held = float(held[-1])
+        return out_p, out_r
+
+    def _unwrap(self, pp: FloatArray, rr: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Finite wrapped ``(plane, rotation)`` (non-empty) unwrapped from the previous outputs on:
+        ``out[i] = out[i-1] + wrap(raw[i] - out[i-1])``; remembers the last outputs."""
+        p0, r0 = self._prev if self._prev is not None else (pp[0], rr[0])
+        out_p = p0 + np.cumsum(_wrap(np.diff(np.concatenate([[p0], pp]))))
+        out_r = r0 + np.cumsum(_wrap(np.diff(np.concatenate([[r0], rr]))))
+        self._prev = (float(out_p[-1]), float(out_r[-1]))
         return out_p, out_r
 
 
