@@ -212,11 +212,16 @@ def _grid_delta_path(t, coef, sig, inflation) -> FloatArray:
     grid = np.linspace(-np.pi, np.pi, DELTA_BINS, endpoint=False)
     cg, sg = np.cos(grid).astype(np.float32), np.sin(grid).astype(np.float32)
     centres, bounds = _windows(t)
-    c = np.zeros((len(t), DELTA_BINS), dtype=np.float32)  # a start for the smoother: float32 suffices
-    cf = (coef / sig[:, :, None]).astype(np.float32)
-    for k in range(2):
-        r = cf[:, k, 0:1] * cg + cf[:, k, 1:2] * sg + cf[:, k, 2:3]
-        c += np.minimum(r * r, GRID_CAP)
+    cf = (coef / sig[:, :, None]).astype(np.float32)  # a start for the smoother: float32 suffices
+    capped = []
+    for k in range(2):  # capped squared residual (N, D) of each constraint, in place
+        r = cf[:, k, 0:1] * cg
+        r += cf[:, k, 1:2] * sg
+        r += cf[:, k, 2:3]
+        np.multiply(r, r, out=r)
+        capped.append(np.minimum(r, GRID_CAP, out=r))
+    c = capped[0]
+    c += capped[1]
     cost = _window_cost(c, bounds).astype(float) / inflation
     path, _ = em.viterbi(cost[None], grid, em.window_step_sigma(np.diff(centres)))
     return _path_to_samples(t, centres, grid[path[0]])
@@ -251,9 +256,12 @@ def _twist_search(t, q_u, q_f, gyr_u, gyr_f, sig, inflation):
     rz = ((cz[:, 0:1] * cd + cz[:, 1:2] * sd + cz[:, 2:3]) * inv).astype(np.float32)
     centres, bounds = _windows(t)
     cost = np.empty((ALPHA_BINS, len(centres), DELTA_BINS))
-    for a, al in enumerate(agrid):
-        r = np.float32(math.cos(al)) * ry + np.float32(math.sin(al)) * rz
-        cost[a] = _window_cost(np.minimum(r * r, np.float32(GRID_CAP)), bounds)
+    r, tmp, cap = np.empty_like(ry), np.empty_like(ry), np.float32(GRID_CAP)
+    for a, al in enumerate(agrid):  # capped squared residual of twist ``al``, in place
+        np.multiply(np.float32(math.cos(al)), ry, out=r)
+        r += np.multiply(np.float32(math.sin(al)), rz, out=tmp)
+        np.multiply(r, r, out=r)
+        cost[a] = _window_cost(np.minimum(r, cap, out=r), bounds)
     cost /= inflation
     path, total = em.viterbi(cost, dgrid, em.window_step_sigma(np.diff(centres)))
     best = int(np.argmin(total))
