@@ -128,3 +128,14 @@ def test_check_series_names_the_array_and_the_sample():
     bad[3, 1] = np.nan
     with pytest.raises(ValueError, match="q has non-finite values at sample 3"):
         check_series("q", bad, width=4)
+
+
+def test_unit_components_and_unit_frame_axis_are_normalize_bit_for_bit():
+    rng = np.random.default_rng(7)
+    q = rng.normal(size=(5000, 4)) * rng.lognormal(sigma=2.0, size=(5000, 1))
+    qn = Q.normalize(q)
+    for got, col in zip(Q.unit_components(q), qn.T, strict=True):
+        assert np.array_equal(got, col)
+    for i in range(3):
+        assert np.array_equal(Q.unit_frame_axis(q, i), Q.frame_axis(qn, i))
+        assert np.array_equal(Q.unit_frame_axis(q[0], i), Q.frame_axis(qn[0], i))

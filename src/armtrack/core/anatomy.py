@@ -143,8 +143,9 @@ def elbow_angles_from_quat(q_humerus_from_forearm: ArrayLike) -> tuple[FloatArra
 def _unit_components(q: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """``(w, x, y, z)`` of the normalised quaternion(s), each ``(N,)`` (``(1,)`` for one)."""
     q = np.atleast_2d(np.asarray(q, dtype=float))
-    q = q / np.sqrt(np.einsum("ij,ij->i", q, q))[:, None]
-    return q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    n = np.sqrt(np.einsum("ij,ij->i", q, q))
+    # each component divided into its own contiguous array (the values of q / n[:, None])
+    return q[:, 0] / n, q[:, 1] / n, q[:, 2] / n, q[:, 3] / n
 
 
 def _wrap(a: ArrayLike) -> FloatArray:

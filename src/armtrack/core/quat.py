@@ -59,6 +59,20 @@ def normalize(q: ArrayLike) -> FloatArray:
     return q / n
 
 
+def unit_components(q: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """``(w, x, y, z)`` of :func:`normalize` ``(q)``, each of shape ``q.shape[:-1]``, bit for bit.
+
+    The same norms and divisions, but each component is divided straight into its own contiguous
+    array: no normalised ``(N, 4)`` copy is written and read back by column. Raises ``ValueError`` for
+    a zero quaternion.
+    """
+    q = np.asarray(q, dtype=float)
+    n = np.sqrt(np.einsum("...i,...i->...", q, q))
+    if np.any(n == 0):
+        raise ValueError("cannot normalise a zero quaternion")
+    return q[..., 0] / n, q[..., 1] / n, q[..., 2] / n, q[..., 3] / n
+
+
 def canonical(q: ArrayLike) -> FloatArray:
     """The same rotation with ``w >= 0`` (q and -q are one rotation)."""
     q = np.array(q, dtype=float)
@@ -125,8 +139,17 @@ def frame_axis(q: ArrayLike, i: int) -> FloatArray:
     """The ``i``-th axis (0 = x, 1 = y, 2 = z) of the rotated frame in the outer frame: column ``i`` of
     :func:`matrix_from_quat` (``qrotate(q, e_i)``, cheaper), for unit ``q``."""
     q = np.asarray(q, dtype=float)
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    out = np.empty((*q.shape[:-1], 3))
+    return _frame_axis(q[..., 0], q[..., 1], q[..., 2], q[..., 3], i)
+
+
+def unit_frame_axis(q: ArrayLike, i: int) -> FloatArray:
+    """:func:`frame_axis` of :func:`normalize` ``(q)``, bit for bit, from :func:`unit_components`."""
+    return _frame_axis(*unit_components(q), i)
+
+
+def _frame_axis(w: FloatArray, x: FloatArray, y: FloatArray, z: FloatArray, i: int) -> FloatArray:
+    """:func:`frame_axis` from the components of unit quaternion(s)."""
+    out = np.empty((*np.shape(w), 3))
     if i == 0:
         out[..., 0], out[..., 1], out[..., 2] = (
             1 - 2 * (y * y + z * z),
@@ -254,8 +277,7 @@ def roll_pitch_yaw_from_quat(q_world_from_sensor: ArrayLike) -> tuple[FloatArray
     roll is set to 0 and yaw carries the whole rotation about the vertical (an output format only:
     nothing in armtrack estimates through Euler angles but the report baseline).
     """
-    q = normalize(q_world_from_sensor)
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    w, x, y, z = unit_components(q_world_from_sensor)
     s_pitch = 2.0 * (w * y - x * z)
     pitch = np.arcsin(np.clip(s_pitch, -1.0, 1.0))
     roll = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))

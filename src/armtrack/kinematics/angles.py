@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from armtrack.core.anatomy import elbow_angles_from_quat, shoulder_angles_from_quat
-from armtrack.core.quat import frame_axis, normalize, qconj, qmult
+from armtrack.core.quat import qconj, qmult, unit_frame_axis
 from armtrack.kinematics.calibration import Calibration, mirror_quat
 
 FloatArray = NDArray[np.float64]
@@ -69,8 +69,8 @@ class JointAngles:
 
 def arm_vector_angle(q_world_from_upper: ArrayLike, q_world_from_forearm: ArrayLike) -> FloatArray:
     """The report's elbow angle: angle (rad, ``[0, pi]``) between both sensors' x axes in the world."""
-    xu = frame_axis(normalize(q_world_from_upper), 0)
-    xf = frame_axis(normalize(q_world_from_forearm), 0)
+    xu = unit_frame_axis(q_world_from_upper, 0)
+    xf = unit_frame_axis(q_world_from_forearm, 0)
     # angle between unit vectors, precise at 0 and pi: 2 atan2(|a - b|, |a + b|)
     d, s = xu - xf, xu + xf
     return 2.0 * np.arctan2(
@@ -81,7 +81,7 @@ def arm_vector_angle(q_world_from_upper: ArrayLike, q_world_from_forearm: ArrayL
 def arm_vector_angle_from_relative(q_upper_from_forearm: ArrayLike) -> FloatArray:
     """:func:`arm_vector_angle` from the relative orientation alone (the upper band's x axis is
     ``(1, 0, 0)`` in its own frame; the forearm band's is column 0 of ``q_upper_from_forearm``)."""
-    xf = frame_axis(normalize(q_upper_from_forearm), 0)
+    xf = unit_frame_axis(q_upper_from_forearm, 0)
     # |x_u - x_f| and |x_u + x_f| with x_u = e_x
     d = np.sqrt((xf[..., 0] - 1.0) ** 2 + xf[..., 1] ** 2 + xf[..., 2] ** 2)
     s = np.sqrt((xf[..., 0] + 1.0) ** 2 + xf[..., 1] ** 2 + xf[..., 2] ** 2)

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from armtrack.core.quat import frame_axis, normalize
+from armtrack.core.quat import unit_frame_axis
 from armtrack.kinematics.angles import segment_orientations
 from armtrack.kinematics.calibration import Calibration
 
@@ -49,8 +49,8 @@ def forward_kinematics(
         if q.shape[-1] != 4:
             raise ValueError(f"{name} must have shape (4,) or (N, 4), got {q.shape}")
     # a segment's distal joint lies at -L along its Y axis (column 1 of its rotation matrix)
-    elbow = -float(upper_len_m) * frame_axis(normalize(qh), 1)
-    wrist = elbow - float(forearm_len_m) * frame_axis(normalize(qf), 1)
+    elbow = -float(upper_len_m) * unit_frame_axis(qh, 1)
+    wrist = elbow - float(forearm_len_m) * unit_frame_axis(qf, 1)
     return elbow, wrist
 
 
