@@ -768,15 +768,24 @@ def _mountings_from_axes(
 ) -> tuple[FloatArray, FloatArray]:
     """Mountings for one sign choice: upper ``Y = s_u * (-x)`` orthogonalised to ``Z = s_z j1``;
     forearm ``Y = s_f * (-j2)`` with the prior twist (default, or flipped when ``s_f < 0``)."""
-    q_hu = quat_segment_from_axes(-s_u * X_AXIS, z_s=s_z * j1)
-    q_ff = align_axis(_prior_mounting(s_f < 0), Y_AXIS, -s_f * j2)
-    return q_hu, q_ff
+    return _upper_mounting(j1, s_u, s_z), _forearm_mounting(j2, s_f)
+
+
+def _upper_mounting(j1: FloatArray, s_u: float, s_z: float) -> FloatArray:
+    """The upper mounting of :func:`_mountings_from_axes`."""
+    return quat_segment_from_axes(-s_u * X_AXIS, z_s=s_z * j1)
+
+
+def _forearm_mounting(j2: FloatArray, s_f: float) -> FloatArray:
+    """The forearm mounting of :func:`_mountings_from_axes`."""
+    return align_axis(_prior_mounting(s_f < 0), Y_AXIS, -s_f * j2)
 
 
 def _sign_cues(
-    q_hu: FloatArray, q_ff: FloatArray, qwu: FloatArray, qwf: FloatArray
+    upper: tuple[FloatArray, FloatArray, float], forearm: tuple[FloatArray, FloatArray]
 ) -> tuple[float, float, float]:
-    """Physical cues for one candidate (uniform subsample, heading-consistent orientations).
+    """Physical cues for one candidate (uniform subsample, heading-consistent orientations), from its
+    per-band parts (:func:`_upper_sign_cues`, :func:`_forearm_sign_cues`, computed once per mounting).
 
     ``outside``: fraction of ISB flexion angles outside :data:`FLEXION_RANGE_RAD` (the elbow bends
     one way, mostly > 0); ``down``: mean vertical component of both segments' distal directions
@@ -786,13 +795,26 @@ def _sign_cues(
     """
     from armtrack.core.anatomy import elbow_angles_from_quat
 
-    q_wh = qmult(qwu, qconj(q_hu))
-    q_wfs = qmult(qwf, qconj(q_ff))
+    q_wh, down_h, behind = upper
+    q_wfs, down_f = forearm
     flex, _, _ = elbow_angles_from_quat(qmult(qconj(q_wh), q_wfs))
     outside = float(np.mean((flex < FLEXION_RANGE_RAD[0]) | (flex > FLEXION_RANGE_RAD[1])))
+    down = float(np.mean(down_h + down_f) / 2)
+    return outside, down, behind
+
+
+def _forearm_sign_cues(q_ff: FloatArray, qwf: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The part of :func:`_sign_cues` that depends on the forearm mounting alone: the forearm segment's
+    orientation and the vertical component of its distal direction."""
+    q_wfs = qmult(qwf, qconj(q_ff))
+    return q_wfs, qrotate(q_wfs, -Y_AXIS)[:, 2]
+
+
+def _upper_sign_cues(q_hu: FloatArray, qwu: FloatArray) -> tuple[FloatArray, FloatArray, float]:
+    """The part of :func:`_sign_cues` that depends on the upper mounting alone: the humerus'
+    orientation, the vertical component of its distal direction and ``behind``."""
+    q_wh = qmult(qwu, qconj(q_hu))
     d_h = qrotate(q_wh, -Y_AXIS)
-    d_f = qrotate(q_wfs, -Y_AXIS)
-    down = float(np.mean(d_h[:, 2] + d_f[:, 2]) / 2)
     x_h = qrotate(q_wh, X_AXIS)
     hang = d_h[:, 2] < -math.cos(HANGING_MAX_RAD)
     fwd = x_h[hang].sum(axis=0)
@@ -801,7 +823,7 @@ def _sign_cues(
     nf = float(np.linalg.norm(fwd))
     usable = up.sum() >= 10 and hang.sum() >= 10 and nf > 1e-9  # needs a hanging pose for "forward"
     behind = float(np.mean(d_h[up] @ fwd < -0.17 * nf)) if usable else float("nan")
-    return outside, down, behind
+    return q_wh, d_h[:, 2], behind
 
 
 def _lever_arm_cue(acc_u: FloatArray, gyr_u: FloatArray, qwu: FloatArray) -> tuple[float, float]:
@@ -849,8 +871,15 @@ def _choose_signs(
     false when the votes tie or lose, or the flexion-axis sign wins by less than :data:`MIN_SIGN_MARGIN`.
     """
     combos = [(su, sz, sf) for su in (1.0, -1.0) for sz in (1.0, -1.0) for sf in (1.0, -1.0)]
-    mounts = [_mountings_from_axes(j1, j2, *c) for c in combos]
-    cues = [_sign_cues(*m, qwu, qwf) for m in mounts]
+    # as _mountings_from_axes for each combination; the upper mounting depends on (s_u, s_z) only
+    # and the forearm's on s_f only, so each distinct one is built once
+    uppers = {(su, sz): _upper_mounting(j1, su, sz) for su, sz, _ in combos}
+    forearms = {sf: _forearm_mounting(j2, sf) for _, _, sf in combos}
+    mounts = [(uppers[su, sz], forearms[sf]) for su, sz, sf in combos]
+    # the per-band parts of the cues, once per distinct mounting
+    upper_cues = {k: _upper_sign_cues(m, qwu) for k, m in uppers.items()}
+    forearm_cues = {k: _forearm_sign_cues(m, qwf) for k, m in forearms.items()}
+    cues = [_sign_cues(upper_cues[su, sz], forearm_cues[sf]) for su, sz, sf in combos]
     outside = np.array([c[0] for c in cues])
     # best elbow candidate for each upper long-axis direction
     best = {
