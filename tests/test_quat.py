@@ -139,3 +139,17 @@ def test_unit_components_and_unit_frame_axis_are_normalize_bit_for_bit():
     for i in range(3):
         assert np.array_equal(Q.unit_frame_axis(q, i), Q.frame_axis(qn, i))
         assert np.array_equal(Q.unit_frame_axis(q[0], i), Q.frame_axis(qn[0], i))
+
+
+def test_qconj_mult_is_qmult_of_the_conjugate_bit_for_bit():
+    rng = np.random.default_rng(3)
+    a = rng.normal(size=(4000, 4))
+    b = rng.normal(size=(4000, 4))
+    a[:4] = [[0.0, -0.0, 0.0, 1.0], [-0.0, -0.0, -0.0, -0.0], [np.inf, 1.0, 0.0, 0.0], [np.nan, 0, 0, 0]]
+    b[:4] = [[-0.0, 0.0, -0.0, 1.0], [0.0, -0.0, 0.0, -0.0], [1.0, 1.0, 0.0, 0.0], [1.0, 0, 0, 0]]
+    with np.errstate(invalid="ignore"):
+        for x, y in ((a, b), (a[0], b[0]), (a[5], b), (a, b[5])):
+            ref, got = Q.qmult(Q.qconj(x), y), Q.qconj_mult(x, y)
+            assert np.array_equal(ref, got, equal_nan=True)
+            fin = np.isfinite(ref)
+            assert np.array_equal(np.signbit(ref[fin]), np.signbit(got[fin]))  # zeros too

@@ -108,6 +108,28 @@ def qmult(q1: ArrayLike, q2: ArrayLike) -> FloatArray:
     )
 
 
+def qconj_mult(q1: ArrayLike, q2: ArrayLike) -> FloatArray:
+    """``qmult(qconj(q1), q2)`` bit for bit, without the conjugate's copy: the relative orientation
+    ``q_a_from_b = qconj_mult(q_world_from_a, q_world_from_b)``.
+
+    The Hamilton product with ``q1``'s vector part negated, each term's sign folded into its sum
+    (``a - (-x) y`` is ``a + x y`` exactly in floating point); a constant and a series go through
+    :func:`qmult`'s matrix product, as there.
+    """
+    a = np.asarray(q1, dtype=float)
+    b = np.asarray(q2, dtype=float)
+    if (a.ndim, b.ndim) in ((1, 2), (2, 1)):
+        return qmult(qconj(a), b)
+    w1, x1, y1, z1 = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    w2, x2, y2, z2 = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = w1 * w2 + x1 * x2 + y1 * y2 + z1 * z2
+    out[..., 1] = w1 * x2 - x1 * w2 - y1 * z2 + z1 * y2
+    out[..., 2] = w1 * y2 + x1 * z2 - y1 * w2 - z1 * x2
+    out[..., 3] = w1 * z2 - x1 * y2 + y1 * x2 - z1 * w2
+    return out
+
+
 def _left_matrix(q: FloatArray) -> FloatArray:
     """``L`` with ``q * p = L @ p`` (p a column quaternion)."""
     w, x, y, z = q

@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from armtrack.core.anatomy import elbow_angles_from_quat, shoulder_angles_from_quat
-from armtrack.core.quat import qconj, qmult, unit_frame_axis
+from armtrack.core.quat import qconj, qconj_mult, qmult, unit_frame_axis
 from armtrack.kinematics.calibration import Calibration, mirror_quat
 
 FloatArray = NDArray[np.float64]
@@ -212,7 +212,7 @@ def joint_angles_from_segments(
     relative orientation ``q_upper_from_forearm`` when it is at hand)."""
     q_rh, q_wh, q_wf = segments
     plane, elev, rot = shoulder_angles_from_quat(q_rh)
-    flex, carry, pron = elbow_angles_from_quat(qmult(qconj(q_wh), q_wf))
+    flex, carry, pron = elbow_angles_from_quat(qconj_mult(q_wh, q_wf))
     single = np.ndim(q_rh) == 1
     if continuous and not single:
         plane, rot = ShoulderContinuity(gimbal_hold_rad).process(plane, elev, rot)

@@ -50,7 +50,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from armtrack.core.quat import qconj, qmult, qrotate, turn_heading
+from armtrack.core.quat import qconj, qconj_mult, qmult, qrotate, turn_heading
 from armtrack.kinematics import elbow2dof_model as em
 from armtrack.kinematics import heading_model as hm
 from armtrack.kinematics.axis import HingeAxes, moving_mask
@@ -207,7 +207,7 @@ def _check_block(
         return range(n)
     step = max(1, round(0.2 / (median_step(t) if step_s is None else step_s)))
     idx = np.arange(0, n, step)
-    q_uf = qmult(qconj(q_u[idx]), q_f[idx])
+    q_uf = qconj_mult(q_u[idx], q_f[idx])
     rel2 = np.sum((qrotate(q_uf, w_f[idx]) - w_u[idx]) ** 2, axis=1)
     c = np.concatenate([[0.0], np.cumsum(rel2)])
     ends = np.searchsorted(t[idx], t[idx] + CHECK_BLOCK_S)

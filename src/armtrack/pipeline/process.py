@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from armtrack.core.quat import qconj, qmult, quat_from_roll_pitch_yaw, roll_pitch_yaw_from_quat
+from armtrack.core.quat import qconj_mult, quat_from_roll_pitch_yaw, roll_pitch_yaw_from_quat
 from armtrack.core.recording import Recording
 from armtrack.estimation.accelerometer_check import rest_norm_check
 from armtrack.estimation.report import ReportEstimator, arm_vector, elbow_angle_from_arm_vectors
@@ -144,7 +144,7 @@ def process_recording(
             q_f, elbow_axes, model_used = _correct_heading(rec, q_u, q_f, joint, online, notes)
             quats["forearm"] = q_f
             _put_quat(cols, "forearm_quat", q_f)
-        q_rel = qmult(qconj(q_u), q_f)
+        q_rel = qconj_mult(q_u, q_f)
         _put_quat(cols, "rel_quat", q_rel)
         if calibration is None and method == "report":
             # the 2017 method has no calibration: the default Myo mounting, as the report wore them
