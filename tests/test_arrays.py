@@ -26,3 +26,22 @@ def test_row_norm_is_numpys_bit_for_bit(n):
 def test_row_norm_special_values():
     v = np.array([[np.nan, 1.0, 2.0], [np.inf, 1.0, 2.0], [-0.0, 0.0, -0.0], [1e-300, 1e-300, 0.0]])
     np.testing.assert_array_equal(row_norm(v), np.linalg.norm(v, axis=1))
+
+
+def test_map_rows_equals_the_whole_series_call():
+    from armtrack.core.anatomy import elbow_angles_from_quat
+    from armtrack.core.arrays import ROW_BLOCK, map_rows
+    from armtrack.core.quat import normalize, qconj_mult
+
+    rng = np.random.default_rng(5)
+    n = 2 * ROW_BLOCK + 17
+    a, b = normalize(rng.normal(size=(n, 4))), normalize(rng.normal(size=(n, 4)))
+
+    def chain(a, b):
+        return elbow_angles_from_quat(qconj_mult(a, b))
+
+    for got, ref in zip(map_rows(chain, a, b), chain(a, b), strict=True):
+        assert np.array_equal(got, ref)
+    assert np.array_equal(map_rows(qconj_mult, a, b), qconj_mult(a, b))
+    # broadcasting (one quaternion against a series) is evaluated whole
+    assert np.array_equal(map_rows(qconj_mult, a[0], b), qconj_mult(a[0], b))

@@ -1,12 +1,21 @@
 """Validation of the sample arrays every stage takes (one clear error naming the array and sample), the
-runs of a boolean mask, and the per-row norm of a 3-vector series."""
+runs of a boolean mask, the per-row norm of a 3-vector series, and blockwise evaluation of per-row
+arithmetic (:func:`map_rows`)."""
 
 from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 FloatArray = NDArray[np.float64]
+R = TypeVar("R")
+
+#: Rows per block of :func:`map_rows`: a block's float64 temporaries (64 KiB per column) stay in the
+#: CPU's cache through a chain of operations.
+ROW_BLOCK = 8192
 
 
 def check_series(name: str, a: ArrayLike, n: int | None = None, width: int = 3) -> FloatArray:
@@ -35,6 +44,25 @@ def row_norm(v: ArrayLike) -> FloatArray:
     a = np.asarray(v, dtype=float)
     x, y, z = a[:, 0], a[:, 1], a[:, 2]
     return np.sqrt(x * x + y * y + z * z)
+
+
+def map_rows(fn: Callable[..., R], *series: Any, block: int = ROW_BLOCK) -> R:
+    """``fn(*series)``, evaluated on consecutive blocks of :data:`ROW_BLOCK` rows and joined.
+
+    ``series`` are arrays with the rows along their first axis (all of one length); ``fn`` returns an
+    array or a tuple of arrays with the rows along the first axis. For a ``fn`` that treats each row on
+    its own (elementwise arithmetic: no reductions, scans or matrix products across rows) the result is
+    the whole-series call's, bit for bit, but a long chain of operations on a long series runs on
+    blocks that stay in the CPU cache instead of streaming every temporary through memory. Series of
+    different lengths (broadcasting) or shorter than a block are evaluated whole.
+    """
+    n = len(series[0])
+    if n <= block or any(np.ndim(s) == 0 or len(s) != n for s in series):
+        return fn(*series)
+    parts = [fn(*(s[i : i + block] for s in series)) for i in range(0, n, block)]
+    if isinstance(parts[0], tuple):
+        return tuple(np.concatenate(p) for p in zip(*parts, strict=True))  # type: ignore[return-value]
+    return np.concatenate(parts)  # type: ignore[return-value]
 
 
 def true_runs(mask: ArrayLike) -> list[tuple[int, int]]:

@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from armtrack.core.anatomy import elbow_angles_from_quat, shoulder_angles_from_quat
+from armtrack.core.arrays import map_rows
 from armtrack.core.quat import qconj, qconj_mult, qmult, unit_frame_axis
 from armtrack.kinematics.calibration import Calibration, mirror_quat
 
@@ -210,16 +211,26 @@ def joint_angles_from_segments(
     """:func:`joint_angles` from the output of :func:`segment_orientations` (computed once, shared
     with forward kinematics) and the sensor orientations (for the arm-vector angle; or give their
     relative orientation ``q_upper_from_forearm`` when it is at hand)."""
-    q_rh, q_wh, q_wf = segments
-    plane, elev, rot = shoulder_angles_from_quat(q_rh)
-    flex, carry, pron = elbow_angles_from_quat(qconj_mult(q_wh, q_wf))
+    q_rh, q_wh, q_wf = (np.asarray(q, dtype=float) for q in segments)
+    if q_upper_from_forearm is not None:
+        vectors: tuple[FloatArray, ...] = (np.asarray(q_upper_from_forearm, dtype=float),)
+    else:
+        vectors = (np.asarray(q_world_from_upper, dtype=float), np.asarray(q_world_from_forearm, dtype=float))
+
+    def per_sample(q_rh: FloatArray, q_wh: FloatArray, q_wf: FloatArray, *vec: FloatArray) -> tuple:
+        """The exact (wrapped) shoulder and elbow angles and the arm-vector angle of each sample."""
+        angle = arm_vector_angle_from_relative(*vec) if len(vec) == 1 else arm_vector_angle(*vec)
+        return (
+            *shoulder_angles_from_quat(q_rh),
+            *elbow_angles_from_quat(qconj_mult(q_wh, q_wf)),
+            angle,
+        )
+
+    # each sample on its own: blockwise over a series (the same numbers, from the CPU cache)
+    plane, elev, rot, flex, carry, pron, angle = map_rows(per_sample, q_rh, q_wh, q_wf, *vectors)
     single = np.ndim(q_rh) == 1
     if continuous and not single:
         plane, rot = ShoulderContinuity(gimbal_hold_rad).process(plane, elev, rot)
-    if q_upper_from_forearm is not None:
-        angle = arm_vector_angle_from_relative(q_upper_from_forearm)
-    else:
-        angle = arm_vector_angle(q_world_from_upper, q_world_from_forearm)
     vals = [plane, elev, rot, flex, carry, pron, angle]
     if single:
         vals = [float(v) for v in vals]

@@ -58,7 +58,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from armtrack.core.arrays import check_series as _check
-from armtrack.core.arrays import row_norm
+from armtrack.core.arrays import map_rows, row_norm
 from armtrack.core.quat import heading_quat, qconj, qmult, qrotate, turn_heading
 from armtrack.estimation.vqf_estimator import offline_orientation
 from armtrack.kinematics import elbow2dof_model as em
@@ -701,7 +701,7 @@ def _correct_offline(
     used = replace(axes)
     if acc is not None:
         delta, used = _resolve_twin(t, q_u, q_f, gyr_u, gyr_f, acc, delta, used)
-    return ElbowHeadingCorrection(turn_heading(q_f, delta), delta, used, wts)
+    return ElbowHeadingCorrection(map_rows(turn_heading, q_f, delta), delta, used, wts)
 
 
 def _resolve_twin(t, q_u, q_f, gyr_u, gyr_f, acc: FloatArray, delta: FloatArray, axes: Elbow2DofAxes):

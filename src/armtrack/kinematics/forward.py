@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from armtrack.core.arrays import map_rows
 from armtrack.core.quat import unit_frame_axis
 from armtrack.kinematics.angles import segment_orientations
 from armtrack.kinematics.calibration import Calibration
@@ -48,10 +49,14 @@ def forward_kinematics(
     for name, q in (("q_world_from_humerus", qh), ("q_world_from_forearm_seg", qf)):
         if q.shape[-1] != 4:
             raise ValueError(f"{name} must have shape (4,) or (N, 4), got {q.shape}")
-    # a segment's distal joint lies at -L along its Y axis (column 1 of its rotation matrix)
-    elbow = -float(upper_len_m) * unit_frame_axis(qh, 1)
-    wrist = elbow - float(forearm_len_m) * unit_frame_axis(qf, 1)
-    return elbow, wrist
+    lu, lf = float(upper_len_m), float(forearm_len_m)
+
+    def per_sample(qh: FloatArray, qf: FloatArray) -> tuple[FloatArray, FloatArray]:
+        # a segment's distal joint lies at -L along its Y axis (column 1 of its rotation matrix)
+        elbow = -lu * unit_frame_axis(qh, 1)
+        return elbow, elbow - lf * unit_frame_axis(qf, 1)
+
+    return map_rows(per_sample, qh, qf)  # each sample on its own: blockwise over series
 
 
 def arm_positions(

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from armtrack.core.arrays import map_rows
 from armtrack.core.quat import qconj_mult, quat_from_roll_pitch_yaw, roll_pitch_yaw_from_quat
 from armtrack.core.recording import Recording
 from armtrack.estimation.accelerometer_check import rest_norm_check
@@ -130,7 +131,7 @@ def process_recording(
         if method == "report":
             roll, pitch, yaw = eulers["upper"].T
         else:
-            roll, pitch, yaw = roll_pitch_yaw_from_quat(quats["upper"])
+            roll, pitch, yaw = map_rows(roll_pitch_yaw_from_quat, quats["upper"])  # per sample: blockwise
         cols["upper_roll_deg"] = np.degrees(roll)
         cols["upper_pitch_deg"] = np.degrees(pitch)
         cols["upper_yaw_deg"] = np.degrees(yaw)
@@ -144,7 +145,7 @@ def process_recording(
             q_f, elbow_axes, model_used = _correct_heading(rec, q_u, q_f, joint, online, notes)
             quats["forearm"] = q_f
             _put_quat(cols, "forearm_quat", q_f)
-        q_rel = qconj_mult(q_u, q_f)
+        q_rel = map_rows(qconj_mult, q_u, q_f)
         _put_quat(cols, "rel_quat", q_rel)
         if calibration is None and method == "report":
             # the 2017 method has no calibration: the default Myo mounting, as the report wore them
