@@ -102,6 +102,9 @@ SMOOTH_RATE_HZ = 5.0
 REFINE_ROUNDS = 3
 #: Grid residuals are capped at this chi-square per sample (robust to outliers).
 GRID_CAP = (2 * hm.HUBER_K) ** 2
+#: Samples per block in which the grid searches build and sum their (samples x bins) cost grids (a
+#: block's grids stay in the CPU cache; the sums are the same, see :func:`_window_blocks`).
+GRID_BLOCK_SAMPLES = 1024
 MIN_QUALITY = 0.6
 #: Prior standard deviation (rad) of the relative heading in the twist search: zero-mean (the two 6D
 #: filters' headings are unrelated but fixed at the start, drift small), with the spread of a heading
@@ -199,6 +202,22 @@ def _window_cost(c: FloatArray, bounds: NDArray[np.intp]) -> FloatArray:
     return np.add.reduceat(c, bounds[:-1], axis=0)
 
 
+def _window_blocks(bounds: NDArray[np.intp]) -> list[tuple[int, int, slice, NDArray[np.intp]]]:
+    """Runs of consecutive whole windows of about :data:`GRID_BLOCK_SAMPLES` samples, as ``(w0, w1,
+    samples, block bounds)``: windows ``w0:w1``, their samples, and the bounds of :func:`_windows` within
+    them. The grid searches build their per-sample cost grids (samples x bins) and sum them into windows
+    a block at a time: each window's sum is the same sequential sum over its own samples, and a block's
+    grids stay in the CPU cache."""
+    n_win = len(bounds) - 1
+    per = max(1, round(GRID_BLOCK_SAMPLES * n_win / max(int(bounds[-1]), 1)))
+    out = []
+    for w0 in range(0, n_win, per):
+        w1 = min(w0 + per, n_win)
+        a, b = int(bounds[w0]), int(bounds[w1])
+        out.append((w0, w1, slice(a, b), bounds[w0 : w1 + 1] - a))
+    return out
+
+
 def _path_to_samples(t: FloatArray, centres: FloatArray, path_rad: FloatArray) -> FloatArray:
     return np.interp(t, centres, np.unwrap(path_rad))
 
@@ -213,16 +232,19 @@ def _grid_delta_path(t, coef, sig, inflation) -> FloatArray:
     cg, sg = np.cos(grid).astype(np.float32), np.sin(grid).astype(np.float32)
     centres, bounds = _windows(t)
     cf = (coef / sig[:, :, None]).astype(np.float32)  # a start for the smoother: float32 suffices
-    capped = []
-    for k in range(2):  # capped squared residual (N, D) of each constraint, in place
-        r = cf[:, k, 0:1] * cg
-        r += cf[:, k, 1:2] * sg
-        r += cf[:, k, 2:3]
-        np.multiply(r, r, out=r)
-        capped.append(np.minimum(r, GRID_CAP, out=r))
-    c = capped[0]
-    c += capped[1]
-    cost = _window_cost(c, bounds).astype(float) / inflation
+    sums = np.empty((len(centres), DELTA_BINS), dtype=np.float32)
+    for w0, w1, rows, b in _window_blocks(bounds):
+        capped = []
+        for k in range(2):  # capped squared residual (samples, D) of each constraint, in place
+            r = cf[rows, k, 0:1] * cg
+            r += cf[rows, k, 1:2] * sg
+            r += cf[rows, k, 2:3]
+            np.multiply(r, r, out=r)
+            capped.append(np.minimum(r, GRID_CAP, out=r))
+        c = capped[0]
+        c += capped[1]
+        sums[w0:w1] = _window_cost(c, b)
+    cost = sums.astype(float) / inflation
     path, _ = em.viterbi(cost[None], grid, em.window_step_sigma(np.diff(centres)))
     return _path_to_samples(t, centres, grid[path[0]])
 
@@ -251,17 +273,21 @@ def _twist_search(t, q_u, q_f, gyr_u, gyr_f, sig, inflation):
     agrid = _twist_grid()
     cd, sd = np.cos(dgrid), np.sin(dgrid)
     inv = 1.0 / sig[:, 0:1]
-    # normalised residuals (N, D) of the y and z twists; float32: a grid start, refined in float64
-    ry = ((cy[:, 0:1] * cd + cy[:, 1:2] * sd + cy[:, 2:3]) * inv).astype(np.float32)
-    rz = ((cz[:, 0:1] * cd + cz[:, 1:2] * sd + cz[:, 2:3]) * inv).astype(np.float32)
     centres, bounds = _windows(t)
     cost = np.empty((ALPHA_BINS, len(centres), DELTA_BINS))
-    r, tmp, cap = np.empty_like(ry), np.empty_like(ry), np.float32(GRID_CAP)
-    for a, al in enumerate(agrid):  # capped squared residual of twist ``al``, in place
-        np.multiply(np.float32(math.cos(al)), ry, out=r)
-        r += np.multiply(np.float32(math.sin(al)), rz, out=tmp)
-        np.multiply(r, r, out=r)
-        cost[a] = _window_cost(np.minimum(r, cap, out=r), bounds)
+    cos_a, sin_a = [np.float32(math.cos(al)) for al in agrid], [np.float32(math.sin(al)) for al in agrid]
+    cap = np.float32(GRID_CAP)
+    for w0, w1, rows, b in _window_blocks(bounds):
+        # normalised residuals (samples, D) of the y and z twists; float32: a grid start, refined in
+        # float64
+        ry = ((cy[rows, 0:1] * cd + cy[rows, 1:2] * sd + cy[rows, 2:3]) * inv[rows]).astype(np.float32)
+        rz = ((cz[rows, 0:1] * cd + cz[rows, 1:2] * sd + cz[rows, 2:3]) * inv[rows]).astype(np.float32)
+        r, tmp = np.empty_like(ry), np.empty_like(ry)
+        for a in range(ALPHA_BINS):  # capped squared residual of each twist, in place
+            np.multiply(cos_a[a], ry, out=r)
+            r += np.multiply(sin_a[a], rz, out=tmp)
+            np.multiply(r, r, out=r)
+            cost[a, w0:w1] = _window_cost(np.minimum(r, cap, out=r), b)
     cost /= inflation
     path, total = em.viterbi(cost, dgrid, em.window_step_sigma(np.diff(centres)))
     best = int(np.argmin(total))
