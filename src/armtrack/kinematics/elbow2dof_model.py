@@ -197,11 +197,13 @@ def viterbi(
     acc = cost[:, 0].copy()
     back = np.zeros((B, W, G), dtype=np.intp)
     batch, rows = np.arange(B)[:, None], np.arange(G)[None, :]
+    tot = np.empty((B, G, G))
     for k in range(1, W):
-        tot = acc[:, None, :] + trans[which[k - 1]]  # [b, to, from]
+        np.add(acc[:, None, :], trans[which[k - 1]], out=tot)  # [b, to, from]
         arg = np.argmin(tot, axis=2)
         back[:, k] = arg
-        acc = tot[batch, rows, arg] + cost[:, k]
+        acc = tot[batch, rows, arg]
+        acc += cost[:, k]
     path = np.empty((B, W), dtype=np.intp)
     path[:, -1] = np.argmin(acc, axis=1)
     total = acc[np.arange(B), path[:, -1]]
