@@ -408,12 +408,14 @@ def _fit_indices(
     samples are spread over the recording and the heading stays continuous inside each window.
     ``step_s``: :func:`median_step` of ``t`` when known.
     """
-    idx = np.arange(0, len(t), decimation_stride(t, FIT_RATE_HZ, step_s))
+    stride = decimation_stride(t, FIT_RATE_HZ, step_s)
+    idx = np.arange(0, len(t), stride)
     if len(idx) <= MAX_FIT_SAMPLES:
         return idx
-    _, bounds = _windows(t[idx])
-    rate = np.minimum(row_norm(gyr_u[idx]), EXCITATION_CAP_RAD_S) + np.minimum(
-        row_norm(gyr_f[idx]), EXCITATION_CAP_RAD_S
+    # the decimated samples as strided views (the same values as gathered at idx, without the copies)
+    _, bounds = _windows(t[::stride])
+    rate = np.minimum(row_norm(gyr_u[::stride]), EXCITATION_CAP_RAD_S) + np.minimum(
+        row_norm(gyr_f[::stride]), EXCITATION_CAP_RAD_S
     )
     score = np.add.reduceat(rate, bounds[:-1])
     per_window = max(1, int(np.median(np.diff(bounds))))
