@@ -35,6 +35,15 @@ def check_series(name: str, a: ArrayLike, n: int | None = None, width: int = 3) 
     return arr
 
 
+def median_step(t: ArrayLike) -> float:
+    """Median step (s) of the sample times ``t`` (at least two samples): the nominal sample period.
+
+    An O(N) pass over the whole series: the offline correction takes it once per recording and
+    hands it down (``step_s`` arguments) rather than recomputing it at every stage.
+    """
+    return float(np.median(np.diff(np.asarray(t, dtype=float))))
+
+
 def row_norm(v: ArrayLike) -> FloatArray:
     """Euclidean norm of each row of ``v`` ``(N, 3)``: ``np.linalg.norm(v, axis=1)`` bit for bit.
 

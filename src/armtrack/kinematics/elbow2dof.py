@@ -58,7 +58,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from armtrack.core.arrays import check_series as _check
-from armtrack.core.arrays import map_rows, row_norm
+from armtrack.core.arrays import map_rows, median_step, row_norm
 from armtrack.core.quat import heading_quat, qconj, qmult, qrotate, turn_heading
 from armtrack.estimation.vqf_estimator import offline_orientation
 from armtrack.kinematics import elbow2dof_model as em
@@ -377,15 +377,6 @@ def _weighted_median(v: FloatArray, w: FloatArray) -> float:
     return float(v[order][np.searchsorted(cw, 0.5 * cw[-1])])
 
 
-def median_step(t: FloatArray) -> float:
-    """Median step (s) of the sample times ``t`` (at least two samples): the nominal sample period.
-
-    An O(N) pass over the whole series: the offline correction takes it once per recording and
-    hands it down (``step_s`` arguments) rather than recomputing it at every stage.
-    """
-    return float(np.median(np.diff(t)))
-
-
 def decimation_stride(t: FloatArray, rate_hz: float, step_s: float | None = None) -> int:
     """Sample step that brings ``t``'s rate down to at most about ``rate_hz`` (1 for a single sample).
 
@@ -436,7 +427,7 @@ def _window_forms(t, q_u, q_f, gyr_u, gyr_f, step_s: float | None = None):
     """
     idx = np.arange(0, len(t), decimation_stride(t, SMOOTH_RATE_HZ, step_s))
     t, q_u, q_f, gyr_u, gyr_f = t[idx], q_u[idx], q_f[idx], gyr_u[idx], gyr_f[idx]
-    dt = float(np.median(np.diff(t)))
+    dt = median_step(t)
     scale = 1.0 / math.sqrt(max(hm.CORRELATION_TIME_S / dt, 1.0))
     inv = scale / em.sigmas(gyr_u, gyr_f)[:, 0:1]
     cy, cz = _twist_coefficients(q_u, q_f, gyr_u, gyr_f)
@@ -720,7 +711,7 @@ def _correct_offline(
         stride = 1
     idx = np.arange(0, len(t), stride)
     ts = t[idx]
-    dt_s = float(np.median(np.diff(ts)))
+    dt_s = median_step(ts)
     _, _, wts_s, (t_knots, knots) = _fit(ts, q_u[idx], q_f[idx], gyr_u[idx], gyr_f[idx], dt_s, axes)
     delta = np.interp(t, t_knots, knots)
     # the weight of the last smoothed sample at or before each sample (``t`` increases strictly, so
@@ -758,7 +749,7 @@ def _twin_costs_causal(t, q_u, q_f, gyr_u, gyr_f, acc: FloatArray, delta: FloatA
     simulated report motion). The re-fit's heading is carried over to those orientations through each
     sensor's heading difference: with ``q_o = Rz(h) q`` per sensor, ``delta`` becomes
     ``delta + h_u - h_f``."""
-    dt = float(np.median(np.diff(t)))
+    dt = median_step(t)
     q_uo = offline_orientation(acc[:, :3], gyr_u, dt, t=t)
     q_fo = offline_orientation(acc[:, 3:], gyr_f, dt, t=t)
     d_off = delta + _z_twist(qmult(q_uo, qconj(q_u))) - _z_twist(qmult(q_fo, qconj(q_f)))
@@ -883,7 +874,7 @@ class OnlineElbowHeadingCorrector(OnlineStage):
         self._next_s = hm.refit_due_s(ONLINE_SCHEDULE_S, ONLINE_REPEAT_S, self._next)
         t = np.array([b[0] for b in self._buf])
         cols = [np.array([b[k] for b in self._buf]) for k in range(1, 5)]
-        dt_fit = float(np.median(np.diff(t)))
+        dt_fit = median_step(t)
         axes, delta, _, _ = _fit(t, *cols, dt_fit, self._given_axes)
         if self._given_axes is None and self.axes is not None and self.axes.excited and not axes.excited:
             # this window did not identify the axes (a long rest, no forearm rotation): keep ours,

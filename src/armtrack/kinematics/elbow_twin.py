@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from armtrack.core.arrays import median_step
 from armtrack.core.quat import qrotate
 from armtrack.kinematics import elbow2dof_model as em
 from armtrack.kinematics import heading_model as hm
@@ -122,7 +123,7 @@ def hypothesis_costs(
     if abs(g_twin - g_keep) > k2 * len(sel):
         # each sample's joint-centre cost is capped at k2: the accelerations cannot change the verdict
         return TwinCosts(g_keep, g_twin, 0.0, 0.0)
-    jc = estimate_joint_centre(acc_u, gyr_u, acc_f, gyr_f, float(np.median(np.diff(t))), candidates=cand)
+    jc = estimate_joint_centre(acc_u, gyr_u, acc_f, gyr_f, median_step(t), candidates=cand)
     if not np.isfinite(jc.residual_rms_m_s2):
         return TwinCosts(g_keep, g_twin, nan, nan)
     b_u = qrotate(q_u[sel], _joint_acc(acc_u, gyr_u, t, jc.r_upper, sel))

@@ -61,6 +61,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import solveh_banded
 
 from armtrack.core.arrays import check_series as _check
+from armtrack.core.arrays import median_step
 from armtrack.core.quat import heading_quat, matrix_from_quat, qmult, qrotate
 from armtrack.kinematics import heading_model as hm
 from armtrack.kinematics.axis import (
@@ -308,7 +309,7 @@ def correct_heading_offline(
     q_f = _check("q_world_from_forearm", q_world_from_forearm, n, 4)
     gyr_u = _check("gyr_upper", gyr_upper, n, 3)
     gyr_f = _check("gyr_forearm", gyr_forearm, n, 3)
-    dt = float(np.median(np.diff(t)))
+    dt = median_step(t)
     if axes is None:
         axes = _estimate_axes(dof, gyr_u, gyr_f, q_u, q_f, acc_upper, acc_forearm, dt)
     if dof == 1 and not isinstance(axes, HingeAxes):

@@ -50,6 +50,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from armtrack.core.arrays import median_step
 from armtrack.core.quat import qconj, qconj_mult, qmult, qrotate, turn_heading
 from armtrack.kinematics import elbow2dof_model as em
 from armtrack.kinematics import heading_model as hm
@@ -60,7 +61,6 @@ from armtrack.kinematics.elbow2dof import (
     OnlineElbowHeadingCorrector,
     correct_heading_elbow_offline,
     decimation_stride,
-    median_step,
 )
 from armtrack.kinematics.heading import HeadingCorrection, OnlineHeadingCorrector, correct_heading_offline
 from armtrack.kinematics.online_stage import OnlineStage
@@ -395,6 +395,11 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
             self._events = events
             # not decided yet (too few samples with both filters correcting): again at the next sample
             self._next_s = now + CHOICE_EVERY_S if self._choose() else now
+        if self.elbow.initialized and not self._elbow_accepted:
+            # before the first comparison the 2-DoF output is used once a re-fit of it has explained the
+            # motion it was fitted on within its noise model (the offline check's rule; nan, no motion:
+            # nothing against it), and kept from then on: a started correction is not withdrawn
+            self._elbow_accepted = not self.elbow.fit_residual > 1.0
         model = self._model_in_use()
         if model != self.model:
             if model is not None:
@@ -414,19 +419,14 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
 
     def _model_in_use(self) -> str | None:
         elbow_on, hinge_on = self.elbow.initialized, self.hinge.initialized
-        # before the first comparison: the 2-DoF filter once a re-fit of it has explained the motion it
-        # was fitted on within its noise model (the offline check's rule; nan, no motion: nothing
-        # against it); kept from then on, so that a correction once started is not withdrawn until the
-        # comparison decides; else the hinge filter, or (before that starts) no correction
-        if elbow_on and not self._elbow_accepted:
-            self._elbow_accepted = not self.elbow.fit_residual > 1.0
-        elbow_fits = self._elbow_accepted
+        # before the first comparison: the 2-DoF filter once accepted (update), else the hinge filter,
+        # or (before that starts) no correction
         if elbow_on and hinge_on:
             if self._choice is None:
-                return "elbow" if elbow_fits else "hinge"
+                return "elbow" if self._elbow_accepted else "hinge"
             return self._choice
         if elbow_on:
-            return "elbow" if elbow_fits else None
+            return "elbow" if self._elbow_accepted else None
         return "hinge" if hinge_on else None
 
     def _choose(self) -> bool:

@@ -24,7 +24,15 @@ FloatArray = NDArray[np.float64]
 UpdateFn = Callable[..., FloatArray]
 
 
-_WIDTHS = (4, 4, 3, 3, 3, 3)  # check_sample's inputs: two quaternions, two rates, two accelerations
+#: check_sample's inputs in order, with the shape each must have: ``(width,)``
+_SAMPLE_INPUTS = (
+    ("q_world_from_upper", 4),
+    ("q_world_from_forearm", 4),
+    ("gyr_upper", 3),
+    ("gyr_forearm", 3),
+    ("acc_upper", 3),
+    ("acc_forearm", 3),
+)
 
 
 def check_sample(
@@ -45,12 +53,9 @@ def check_sample(
     Good path: one Python sum over all values (a NaN or inf anywhere makes it non-finite), 2-4 us per
     call; the per-array pass below only runs to name what is wrong.
     """
+    values = (q_world_from_upper, q_world_from_forearm, gyr_upper, gyr_forearm, acc_upper, acc_forearm)
     total = 0.0
-    for a, width in zip(
-        (q_world_from_upper, q_world_from_forearm, gyr_upper, gyr_forearm, acc_upper, acc_forearm),
-        _WIDTHS,
-        strict=True,
-    ):
+    for a, (_, width) in zip(values, _SAMPLE_INPUTS, strict=True):
         if a is None:
             continue
         arr = np.asarray(a)
@@ -60,14 +65,7 @@ def check_sample(
     else:
         if math.isfinite(total) and math.isfinite(dt_s) and dt_s > 0:
             return
-    for name, a, width in (
-        ("q_world_from_upper", q_world_from_upper, 4),
-        ("q_world_from_forearm", q_world_from_forearm, 4),
-        ("gyr_upper", gyr_upper, 3),
-        ("gyr_forearm", gyr_forearm, 3),
-        ("acc_upper", acc_upper, 3),
-        ("acc_forearm", acc_forearm, 3),
-    ):
+    for a, (name, width) in zip(values, _SAMPLE_INPUTS, strict=True):
         if a is None:
             continue
         arr = np.asarray(a)
