@@ -218,6 +218,28 @@ def test_residuals_vanish_at_the_true_heading(j1, j2, r_u, r_f, delta, flex_rate
 
 
 @settings(max_examples=40, deadline=None)
+@given(unit, unit, unit, unit, st.floats(0.3, 3.0), st.floats(-3.0, 3.0))
+def test_axis_rates_split_the_relative_rate_into_the_two_axes(j1, j2, r_u, r_f, flex_rate, pron_rate):
+    """``normalised_axis_rates`` recovers exact 2-DoF kinematics' two axis rates, each in units of the
+    noise model's sigma (``sigmas``); nan where the axes are parallel (no split)."""
+    j1 = np.asarray(j1) / np.linalg.norm(j1)
+    j2 = np.asarray(j2) / np.linalg.norm(j2)
+    q_u = normalize(np.array([0.3, *r_u]))
+    q_f = qmult(q_u, normalize(np.array([0.5, *r_f])))
+    a1, a2 = qrotate(q_u, j1), qrotate(q_f, j2)
+    if abs(a1 @ a2) > 0.99:
+        return  # near-parallel axes: the split is ill-conditioned (tested below)
+    w_u_world = np.array([0.4, -0.2, 0.7])
+    gyr_u = qrotate(qconj(q_u), w_u_world)[None]
+    gyr_f = qrotate(qconj(q_f), w_u_world + flex_rate * a1 + pron_rate * a2)[None]
+    sig = em.sigmas(gyr_u, gyr_f)[0, 0]
+    got = em.normalised_axis_rates(q_u[None], q_f[None], gyr_u, gyr_f, j1, j2)
+    np.testing.assert_allclose(got, np.array([flex_rate, pron_rate]) ** 2 / sig**2, rtol=1e-6, atol=1e-9)
+    parallel = qrotate(qconj(q_f), a1)  # the forearm axis along the flexion axis
+    assert np.isnan(em.normalised_axis_rates(q_u[None], q_f[None], gyr_u, gyr_f, j1, parallel)).all()
+
+
+@settings(max_examples=40, deadline=None)
 @given(unit, unit, unit, unit, st.floats(-3.0, 3.0), st.floats(-2.0, 2.0), st.floats(-2.0, 2.0))
 def test_plane_residual_is_the_gyro_residual_of_the_model(j1, j2, r_u, r_f, delta, flex_rate, pron_rate):
     """``plane_residual2`` (the joint-model check's 2-DoF residual, upper frame) is zero for exact

@@ -51,7 +51,11 @@ def make(
     dof: int = 1,
     upper_amp: float = 0.8,
     drift_deg_s: float = 0.5,
+    j_u: np.ndarray | None = None,
+    r0: np.ndarray | None = None,
 ) -> Synth:
+    """Synthetic pair (module docstring); ``j_u`` (flexion axis, upper frame) and ``r0``
+    (``q_upper_from_forearm`` at zero joint angles) are drawn at random unless given."""
     rng = np.random.default_rng(seed)
     t = np.arange(0.0, seconds, dt)
     rv = np.zeros((len(t), 3))
@@ -62,8 +66,8 @@ def make(
             )
     q0 = quat_from_rotvec(rng.normal(size=3))
     q_u = qmult(q0, quat_from_rotvec(rv))
-    j_u = _unit(rng.normal(size=3))
-    R0 = quat_from_rotvec(rng.normal(size=3))  # q_upper_from_forearm at zero joint angles
+    j_u = _unit(rng.normal(size=3)) if j_u is None else _unit(j_u)
+    R0 = quat_from_rotvec(rng.normal(size=3)) if r0 is None else np.asarray(r0, float)
     flex = 0.9 + 0.7 * np.sin(2 * np.pi * 0.29 * t + rng.uniform(0, 6))
     q_uf = qmult(quat_from_axis_angle(j_u, flex), R0)
     if dof == 1:

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from armtrack.kinematics.joint_model import correct_heading_elbow_or_hinge
+from armtrack.core.quat import quat_from_axis_angle
+from armtrack.kinematics import elbow2dof_model as em
+from armtrack.kinematics.elbow2dof import correct_heading_elbow_offline
+from armtrack.kinematics.joint_model import PARALLEL_AXES_COS, correct_heading_elbow_or_hinge
 from armtrack.pipeline.process import process_recording
 from armtrack.sources.simulator import simulate
 from test_heading_synth import make, rel_error_deg
@@ -90,3 +93,55 @@ def test_the_check_block_is_the_most_moving_minute():
         abs(t[block.start] - 170.0) < 0.5 and abs((t[block.stop - 1] - t[block.start]) - CHECK_BLOCK_S) < 0.1
     )
     assert _check_block(t[:1000], q[:1000], q[:1000], w_u[:1000], w_f[:1000]) == range(1000)
+
+
+#: A hinge whose axis is the upper sensor's y and the forearm sensor's x (``q_upper_from_forearm`` at
+#: zero angle: a quarter turn about z): both 2-DoF band priors (flexion axis perpendicular to the upper
+#: band's x, pronation axis along the forearm band's x) hold for the hinge axis itself, as on the
+#: DIODEM rig's s2-s3 joint.
+PARALLEL_R0 = quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), np.pi / 2)
+
+
+def test_a_2dof_fit_with_parallel_axes_is_corrected_as_the_hinge_it_is():
+    """The 2-DoF fit puts both axes on the hinge axis (carrying cosine ~1): its constraint
+    ``a1 . Rz(delta) a2 = c`` then hardly depends on the heading (3.7-9.3 deg off), while the hinge
+    correction gets it (< 1 deg). Seed 4 with little upper-arm motion kept the 2-DoF result before
+    (its residual comparison said 2-DoF)."""
+    for seed in (0, 4):
+        s = make(
+            seed=seed, seconds=60.0, dt=0.02, dof=1, upper_amp=0.3, j_u=np.array([0.0, 1, 0]), r0=PARALLEL_R0
+        )
+        elbow = correct_heading_elbow_offline(s.t, s.q_u, s.q_f, s.gyr_u, s.gyr_f)
+        r = correct_heading_elbow_or_hinge(s.t, s.q_u, s.q_f, s.gyr_u, s.gyr_f)
+        late = s.t > 10
+        err_elbow = np.mean(rel_error_deg(s.q_u, elbow.q_world_from_forearm, s.q_u_true, s.q_f_true)[late])
+        err = np.mean(rel_error_deg(s.q_u, r.q_world_from_forearm, s.q_u_true, s.q_f_true)[late])
+        assert abs(elbow.axes.carrying_cos) > PARALLEL_AXES_COS and err_elbow > 3.0
+        assert r.model == "hinge" and "from parallel, a hinge" in r.note, r.note
+        assert err < 1.0
+
+
+def test_identified_2dof_axes_whose_second_axis_never_turns_are_compared_with_the_hinge():
+    """A hinge about both sensors' y: the 2-DoF fit is identified and explains the motion (its plane
+    contains the hinge axis), but the forearm never turns about its pronation axis, so the check
+    does not stop there: the hinge is compared and taken (before: the 2-DoF result, 0.85 deg)."""
+    s = make(
+        seed=0,
+        seconds=60.0,
+        dt=0.02,
+        dof=1,
+        upper_amp=0.3,
+        j_u=np.array([0.0, 1, 0]),
+        r0=np.array([1.0, 0, 0, 0]),
+    )
+    elbow = correct_heading_elbow_offline(s.t, s.q_u, s.q_f, s.gyr_u, s.gyr_f)
+    j1, j2 = elbow.axes.flexion_upper, elbow.axes.pronation_forearm
+    flex, pron = em.normalised_axis_rates(s.q_u, elbow.q_world_from_forearm, s.gyr_u, s.gyr_f, j1, j2)
+    assert elbow.axes.excited and flex > 10.0 and pron < 1.0
+    assert em.normalised_residual(s.q_u, elbow.q_world_from_forearm, s.gyr_u, s.gyr_f, j1, j2) <= 1.0
+    r = correct_heading_elbow_or_hinge(s.t, s.q_u, s.q_f, s.gyr_u, s.gyr_f)
+    late = s.t > 10
+    err_elbow = np.mean(rel_error_deg(s.q_u, elbow.q_world_from_forearm, s.q_u_true, s.q_f_true)[late])
+    err = np.mean(rel_error_deg(s.q_u, r.q_world_from_forearm, s.q_u_true, s.q_f_true)[late])
+    assert r.model == "hinge" and "elbow axes: ok; the motion is a hinge" in r.note, r.note
+    assert err < err_elbow

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from armtrack.kinematics.elbow2dof import OnlineElbowHeadingCorrector
-from armtrack.kinematics.joint_model import OnlineElbowOrHingeCorrector
+from armtrack.kinematics.joint_model import PARALLEL_AXES_COS, OnlineElbowOrHingeCorrector
 from armtrack.pipeline.process import online_model_note, process_recording
 from armtrack.sources.simulator import simulate
 from test_heading_synth import make, rel_error_deg
@@ -203,3 +203,18 @@ def test_a_bad_sample_fed_to_update_is_refused_and_leaves_no_trace(which):
         got.append(faulty.update(*r))
     assert clean.initialized
     np.testing.assert_array_equal(np.array(got), np.array(expected))
+
+
+def test_the_online_choice_takes_the_hinge_when_the_2dof_axes_are_parallel():
+    """The hinge of ``test_joint_model.PARALLEL_R0``: the online 2-DoF filter's axes end up parallel,
+    and its residual alone made the choice switch back and forth (before: 5.7 deg over 10-60 s, four
+    switches); with parallel 2-DoF axes the choice is the hinge, once."""
+    from test_joint_model import PARALLEL_R0
+
+    s = make(seed=1, seconds=60.0, dt=0.02, dof=1, upper_amp=0.3, j_u=np.array([0.0, 1, 0]), r0=PARALLEL_R0)
+    c = OnlineElbowOrHingeCorrector(0.02)
+    q = c.process(s.q_u, s.q_f, s.gyr_u, s.gyr_f, t=s.t)
+    err = rel_error_deg(s.q_u, q, s.q_u_true, s.q_f_true)
+    assert abs(c.elbow.axes.carrying_cos) > PARALLEL_AXES_COS
+    assert [m for _, m in c.switches] == ["elbow", "hinge"] and c.switches[1][0] < 7.0
+    assert np.mean(err[s.t > 10]) < 2.0

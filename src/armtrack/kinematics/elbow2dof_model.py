@@ -109,6 +109,36 @@ def normalised_residual(
     return float(np.mean(e2[moving] / sig[moving] ** 2))
 
 
+def normalised_axis_rates(
+    q_u: FloatArray, q_f: FloatArray, w_u: FloatArray, w_f: FloatArray, j1: ArrayLike, j2: ArrayLike
+) -> FloatArray:
+    """How much each of the 2-DoF joint's axes moved, in units of the noise model (:func:`sigmas`).
+
+    The relative rate ``w_rel`` (upper frame, as :func:`plane_residual2`) is split by least squares
+    into ``flexion_rate j1 + pronation_rate R j2`` per sample; returns ``(2,)`` mean squared
+    ``rate / sigma`` of [flexion, pronation] on moving samples: ~1 or less for an axis about which
+    the joint did not turn beyond what axis error and gyro noise leave (a hinge's second axis); nan
+    without moving samples, or where the axes are parallel (then the split is undefined).
+    """
+    q_uf = qmult(qconj(q_u), q_f)
+    w_rel = qrotate(q_uf, w_f) - w_u
+    a1 = np.asarray(j1, dtype=float)
+    a1 = a1 / np.linalg.norm(a1)
+    a2 = qrotate(q_uf, np.asarray(j2, dtype=float) / np.linalg.norm(j2))
+    # normal equations of [a1 a2] x = w_rel, per sample (2 x 2, closed form)
+    c = a2 @ a1
+    det = 1.0 - c * c
+    b1, b2 = w_rel @ a1, np.sum(w_rel * a2, axis=1)
+    moving = moving_mask(w_u, w_f) & (det > 1e-6)
+    if not moving.any():
+        return np.full(2, np.nan)
+    rates = np.stack(
+        [(b1 - c * b2) / np.where(moving, det, 1.0), (b2 - c * b1) / np.where(moving, det, 1.0)], 1
+    )
+    sig = sigmas(w_u, w_f)[:, 0]
+    return np.mean((rates[moving] / sig[moving, None]) ** 2, axis=0)
+
+
 def evaluate(coef: FloatArray, delta: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Residuals ``(N, 2)`` and their derivatives by ``delta`` ``(N, 2)`` at per-sample ``delta``."""
     c = np.cos(delta)[:, None]

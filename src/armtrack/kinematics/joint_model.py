@@ -28,12 +28,27 @@ used, and both residuals, are reported (``model``, ``note``).
 When the 2-DoF axes *are* identified, the 2-DoF result is first checked on the recording's most
 informative minute (:data:`CHECK_BLOCK_S`, at :data:`CHECK_RATE_HZ`): where it explains that minute's
 relative rate within its own noise model (mean squared normalised residual <= 1; every simulated
-motion, rigid or soft: <= 0.14) there is nothing to check; otherwise the hinge is compared on that
-minute (the hinge smoother is the costly part), and on the whole recording only when the minute says
-hinge: identified 2-DoF axes can be confidently wrong
+motion, rigid or soft: <= 0.14) and both its axes turned (below) there is nothing to check;
+otherwise the hinge is compared on that minute (the hinge smoother is the costly part), and on the
+whole recording only when the minute says hinge: identified 2-DoF axes can be confidently wrong
 where the bands do not sit like Myos (synthetic hinges with random axes: 17.9 deg -> 0.6; a real
 two-IMU recording of shoulder abduction with the elbow locked, 2-DoF elbow angle 91 deg, the hinge
 9.6, as the online choice and ``--joint hinge`` give). Every simulated Myo motion keeps the 2-DoF model.
+
+Two cases where the 2-DoF fit is a hinge in disguise, and the residual comparison alone cannot tell
+(measured on real hinge rigs, whose residuals are not isotropic: the 2-DoF model's free axis absorbs
+the largest part of them, ``r_h^2 / 2 r_2dof^2`` 1.05-1.42 where the hinge is the better heading):
+
+* **Parallel axes** (:data:`PARALLEL_AXES_COS`): the fit put both axes on the hinge axis (where that
+  axis happens to satisfy both band priors: DIODEM rigid s2-s3 and the three foam pairs, 1-3 deg apart;
+  simulated Myo elbows 75-85 deg). Then ``a1 . Rz(delta) a2 = c`` hardly depends on the heading, and the
+  2-DoF heading is loose (rigid s2-s3 2.17 deg against the hinge's 0.62). The hinge is taken (offline
+  and in the online choice) whenever its own axes are excited.
+* **A second axis that never turns** (:func:`armtrack.kinematics.elbow2dof_model.normalised_axis_rates`
+  <= 1 for one axis): identified 2-DoF axes explain a hinge's motion within their noise model (the
+  2-DoF plane contains the hinge line), so the check below would stop there; the hinge is compared
+  as well (rigid s3-s4 0.63 -> 0.44 deg). A real elbow's forearm turns about its pronation axis
+  (simulated Myo motions: 2.3-35 in those units; the hinge rigs 0.01-0.04).
 
 Known limit: the 2-DoF fit assumes the forearm band's x axis lies along the forearm (the Myo's, the
 prior of its pronation axis). IMUs strapped otherwise on a joint that moves as a hinge can make the
@@ -71,6 +86,13 @@ FloatArray = NDArray[np.float64]
 #: The hinge is taken when ``r_hinge^2 <= HINGE_RATIO * r_2dof^2`` (module docstring: two constrained
 #: components against one), offline and online.
 HINGE_RATIO = 2.0
+
+#: A 2-DoF fit whose two axes are closer to parallel than to perpendicular (``|carrying_cos| >
+#: cos 45 deg``) is no elbow (an elbow's flexion and pronation axes are 70-90 deg apart: carrying angle
+#: 0-20 deg) but a hinge written with two axes: its one-line relative rate fits both, and the 2-DoF
+#: constraint ``a1 . Rz(delta) a2 = c`` tells the heading only through ``sin`` of the angle between
+#: the axes, nearly nothing; the hinge correction is the model of that motion.
+PARALLEL_AXES_COS = math.cos(math.radians(45.0))
 
 
 @dataclass
@@ -123,7 +145,8 @@ def correct_heading_elbow_or_hinge(
         None if acc_upper is None or acc_forearm is None else (np.asarray(acc_upper), np.asarray(acc_forearm))
     )
     hinge: HeadingCorrection | None = None
-    if elbow.axes.excited:
+    parallel = abs(elbow.axes.carrying_cos) > PARALLEL_AXES_COS
+    if elbow.axes.excited and not parallel:
         found = _hinge_on_check_minute(tt, q_u, q_f, w_u, w_f, acc, elbow, step_s)
         if found is None:
             return _elbow_kept(elbow, None, "")
@@ -139,10 +162,14 @@ def correct_heading_elbow_or_hinge(
     )
     r_hinge = unexplained_rate_rms(q_u, hinge.q_world_from_forearm, w_u, w_f, ha.j_upper, None)
     figures = f"unexplained relative rate: hinge {r_hinge:.3f}, 2-DoF {r_elbow:.3f} rad/s rms"
-    if r_hinge**2 <= HINGE_RATIO * r_elbow**2:
+    if (parallel and ha.excited) or r_hinge**2 <= HINGE_RATIO * r_elbow**2:
+        if parallel and ha.excited:
+            gap_deg = math.degrees(math.acos(min(1.0, abs(elbow.axes.carrying_cos))))
+            why = f"the 2-DoF fit's axes are {gap_deg:.0f} deg from parallel, a hinge; {figures}"
+        else:
+            why = figures
         note = (
-            f"elbow axes: {elbow.axes.message}; the motion is a hinge ({figures}): hinge heading"
-            " correction used"
+            f"elbow axes: {elbow.axes.message}; the motion is a hinge ({why}): hinge heading correction used"
         )
         if not ha.excited:
             note += f" (hinge axis: {ha.message})"
@@ -178,8 +205,11 @@ def _hinge_on_check_minute(
     b = slice(block.start, block.stop, decimation_stride(t, CHECK_RATE_HZ, step_s))
     j1, j2 = elbow.axes.flexion_upper, elbow.axes.pronation_forearm
     q_fe = elbow.q_world_from_forearm[b]
-    if em.normalised_residual(q_u[b], q_fe, w_u[b], w_f[b], j1, j2) <= 1.0:
-        return None  # the 2-DoF result explains that minute within its noise model
+    if (
+        em.normalised_residual(q_u[b], q_fe, w_u[b], w_f[b], j1, j2) <= 1.0
+        and np.nanmin(em.normalised_axis_rates(q_u[b], q_fe, w_u[b], w_f[b], j1, j2)) > 1.0
+    ):
+        return None  # the 2-DoF result explains that minute within its noise model, both axes turning
     acc_b = (None, None) if acc is None else (acc[0][b], acc[1][b])
     hinge = correct_heading_offline(t[b], q_u[b], q_f[b], w_u[b], w_f[b], *acc_b, dof=1)
     ha = hinge.axes
@@ -286,6 +316,9 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
     :data:`CHOICE_EVERY_S` and whenever a filter starts or re-fits. With pronation the 2-DoF model
     explains the motion far better (simulated Myo arm: the 2-DoF filter throughout); on a joint that
     moves as a hinge, and where the 2-DoF filter's Myo-mounting priors do not hold, the hinge wins.
+    Where the 2-DoF filter's axes are parallel (:data:`PARALLEL_AXES_COS`) the choice is the hinge,
+    as offline (a synthetic hinge whose axis satisfies both band priors: 5.7 -> 1.4 deg over 10-60 s,
+    one switch instead of five).
 
     Online, unlike offline, the comparison is made even when the 2-DoF axes are identified: the
     first fits of a short history can be confident and wrong (a real hinge with foam-mounted IMUs:
@@ -447,6 +480,8 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
             q_u, turn_heading(q_f, d_e), w_u, w_f, ea.flexion_upper, ea.pronation_forearm
         )
         r_hinge = unexplained_rate_rms(q_u, turn_heading(q_f, d_h), w_u, w_f, ha.j_upper, None)
-        if math.isfinite(r_elbow) and math.isfinite(r_hinge):
+        if abs(ea.carrying_cos) > PARALLEL_AXES_COS and ha.excited:
+            self._choice = "hinge"  # the 2-DoF axes are a hinge's (PARALLEL_AXES_COS), as offline
+        elif math.isfinite(r_elbow) and math.isfinite(r_hinge):
             self._choice = "hinge" if r_hinge**2 <= HINGE_RATIO * r_elbow**2 else "elbow"
         return True
