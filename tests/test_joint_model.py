@@ -9,7 +9,8 @@ from armtrack.kinematics import elbow2dof_model as em
 from armtrack.kinematics.elbow2dof import correct_heading_elbow_offline
 from armtrack.kinematics.joint_model import PARALLEL_AXES_COS, correct_heading_elbow_or_hinge
 from armtrack.pipeline.process import process_recording
-from armtrack.sources.simulator import simulate
+from armtrack.sources.simulator import SimConfig, simulate
+from armtrack.sources.simulator import motions as M
 from test_heading_synth import make, rel_error_deg
 
 
@@ -144,4 +145,65 @@ def test_identified_2dof_axes_whose_second_axis_never_turns_are_compared_with_th
     err_elbow = np.mean(rel_error_deg(s.q_u, elbow.q_world_from_forearm, s.q_u_true, s.q_f_true)[late])
     err = np.mean(rel_error_deg(s.q_u, r.q_world_from_forearm, s.q_u_true, s.q_f_true)[late])
     assert r.model == "hinge" and "elbow axes: ok; the motion is a hinge" in r.note, r.note
+    assert r.elbow_axes_hold  # the 2-DoF axes explained the motion: the calibration keeps them
     assert err < err_elbow
+
+
+#: The bands twisted a quarter turn on the arm (sensor y along the flexion axis, as the 2017 report wore
+#: them), with 4 deg of soft tissue.
+TWISTED_BANDS = (
+    SimConfig()
+    .with_sensors(soft_tissue_deg=4.0)
+    .with_geometry(upper_twist_rad=np.pi / 2, forearm_twist_rad=np.pi / 2)
+)
+
+
+def _mae(res, name, truth_rad):
+    return float(np.mean(np.abs(res.columns[name] - np.degrees(truth_rad))))
+
+
+def test_a_real_elbow_without_pronation_is_not_turned_half_round_by_the_hinge():
+    """A real elbow flexed in the sagittal plane without pronation (``report_planar``): the 2-DoF axes
+    are identified and explain the motion, the pronation axis never turns, so the hinge is compared;
+    its horizontal axis also fits the heading 180 deg away, which it took here (elbow angle 92.5 deg
+    off): the 2-DoF result is kept where the hinge heading disagrees with it (0.58 deg)."""
+    rec, truth = simulate("report_planar", 60.0, seed=4, config=TWISTED_BANDS)
+    for sensor in rec.sensors.values():
+        sensor.quat_wxyz = None
+    res = process_recording(rec, "default")
+    assert _mae(res, "elbow_angle_deg", truth.elbow_angle_rad) < 2.0
+    assert res.meta["heading_correction"] == "elbow"
+    assert any("deg from it" in n for n in res.notes), res.notes
+
+
+def _reach_without_pronation(seconds, rng):
+    """Reaching in varied planes with the elbow bending, the forearm never turning about its axis."""
+    start = M.rest_pose(rng)
+    seq = M.PoseSequence(start).hold(M.REST_START_S)
+    while seq.t < seconds:
+        seq.move(
+            {
+                "shoulder_plane": M._u(rng, 0.0, 100.0),
+                "shoulder_elevation": M._u(rng, 20.0, 100.0),
+                "shoulder_axial": M._u(rng, -30.0, 40.0),
+                "elbow_flexion": M._u(rng, 10.0, 120.0),
+            },
+            M._u(rng, 1.0, 2.0),
+        )
+        seq.hold(M._u(rng, 0.1, 0.6))
+    return seq.build()
+
+
+def test_the_hinge_refining_a_2dof_result_keeps_its_axes_for_the_calibration(monkeypatch):
+    """Where the hinge only refines identified 2-DoF axes whose pronation axis never turned, the
+    calibration keeps those axes: fitted afresh on the hinge-corrected motion it found the flexion axis
+    unidentified and assumed the default band twist (flexion 92 deg off, the elbow angle right)."""
+    monkeypatch.setitem(M.MOTIONS, "reach_without_pronation", _reach_without_pronation)
+    rec, truth = simulate("reach_without_pronation", 60.0, seed=203, config=TWISTED_BANDS)
+    for sensor in rec.sensors.values():
+        sensor.quat_wxyz = None
+    res = process_recording(rec, "default")
+    assert res.meta["heading_correction"] == "hinge"
+    assert res.calibration.quality["axes_source"].startswith("heading corrector")
+    assert _mae(res, "elbow_angle_deg", truth.elbow_angle_rad) < 1.0
+    assert _mae(res, "elbow_flexion_deg", truth.elbow_flexion_rad) < 1.0

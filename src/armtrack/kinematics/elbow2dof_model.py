@@ -118,7 +118,8 @@ def normalised_axis_rates(
     into ``flexion_rate j1 + pronation_rate R j2`` per sample; returns ``(2,)`` mean squared
     ``rate / sigma`` of [flexion, pronation] on moving samples: ~1 or less for an axis about which
     the joint did not turn beyond what axis error and gyro noise leave (a hinge's second axis); nan
-    without moving samples, or where the axes are parallel (then the split is undefined).
+    without moving samples, or where the axes are parallel (within ~0.06 deg: the split is undefined;
+    axes a few degrees apart give finite rates, their noise amplified by ``1 / sin`` of that angle).
     """
     q_uf = qmult(qconj(q_u), q_f)
     w_rel = qrotate(q_uf, w_f) - w_u

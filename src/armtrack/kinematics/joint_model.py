@@ -41,14 +41,20 @@ the largest part of them, ``r_h^2 / 2 r_2dof^2`` 1.05-1.42 where the hinge is th
 
 * **Parallel axes** (:data:`PARALLEL_AXES_COS`): the fit put both axes on the hinge axis (where that
   axis happens to satisfy both band priors: DIODEM rigid s2-s3 and the three foam pairs, 1-3 deg apart;
-  simulated Myo elbows 75-85 deg). Then ``a1 . Rz(delta) a2 = c`` hardly depends on the heading, and the
+  simulated Myo elbows 75-85 deg at the default 10 deg carrying angle, 53-70 deg at 20-25 deg with the
+  bands twisted). Then ``a1 . Rz(delta) a2 = c`` hardly depends on the heading, and the
   2-DoF heading is loose (rigid s2-s3 2.17 deg against the hinge's 0.62). The hinge is taken (offline
   and in the online choice) whenever its own axes are excited.
 * **A second axis that never turns** (:func:`armtrack.kinematics.elbow2dof_model.normalised_axis_rates`
   <= 1 for one axis): identified 2-DoF axes explain a hinge's motion within their noise model (the
   2-DoF plane contains the hinge line), so the check below would stop there; the hinge is compared
-  as well (rigid s3-s4 0.63 -> 0.44 deg). A real elbow's forearm turns about its pronation axis
-  (simulated Myo motions: 2.3-35 in those units; the hinge rigs 0.01-0.04).
+  as well (rigid s3-s4 0.63 -> 0.44 deg). A real elbow's forearm usually turns about its pronation
+  axis (simulated Myo motions: 0.38-35 in those units; the hinge rigs 0.01-0.04), but not always
+  (motions without pronation, as ``report_planar``: 0.02-0.15): there the hinge refines the 2-DoF
+  heading and is taken only within :data:`HEADING_AGREE_RAD` of it (a horizontal hinge axis also fits
+  the heading 180 deg away, which the 2-DoF fit's constant axis angle excludes: simulated
+  ``report_planar`` with the bands twisted 90 deg, elbow angle 0.58 deg -> 92.5 without that guard),
+  and the calibration keeps the 2-DoF axes (``elbow_axes_hold``).
 
 Known limit: the 2-DoF fit assumes the forearm band's x axis lies along the forearm (the Myo's, the
 prior of its pronation axis). IMUs strapped otherwise on a joint that moves as a hinge can make the
@@ -94,13 +100,22 @@ HINGE_RATIO = 2.0
 #: the axes, nearly nothing; the hinge correction is the model of that motion.
 PARALLEL_AXES_COS = math.cos(math.radians(45.0))
 
+#: Where identified 2-DoF axes explained the motion and only the pronation axis never turned, the
+#: hinge heading correction is taken only within this of the 2-DoF heading (mean difference, rad):
+#: further off, the hinge picked the mirrored heading a horizontal hinge axis also fits.
+HEADING_AGREE_RAD = math.radians(45.0)
+
 
 @dataclass
 class ElbowOrHingeCorrection:
     """Result of :func:`correct_heading_elbow_or_hinge`.
 
     ``model`` is ``"elbow"`` (2-DoF) or ``"hinge"``; ``elbow_axes`` the 2-DoF axes (identified or not;
-    the pipeline's calibration uses them only when identified and kept); ``hinge_axes`` the hinge axes
+    the pipeline's calibration uses them only when identified and kept, or when ``elbow_axes_hold``);
+    ``elbow_axes_hold`` is true where the hinge was taken over identified 2-DoF axes that explained the
+    motion within their noise model (only the pronation axis never turned: the axes are right, and a
+    calibration fitted afresh on a motion without pronation can miss the upper band's twist);
+    ``hinge_axes`` the hinge axes
     when the hinge was tried (else None); ``note`` says what was done and why (empty when the
     identified 2-DoF axes' result was kept without a whole-recording comparison); ``axes_moves`` where
     the 2-DoF correction found the flexion axis moved (a band slid), ``(s since the first sample,
@@ -114,6 +129,7 @@ class ElbowOrHingeCorrection:
     hinge_axes: HingeAxes | None
     note: str
     axes_moves: list[tuple[float, float]] = field(default_factory=list)
+    elbow_axes_hold: bool = False
 
 
 def correct_heading_elbow_or_hinge(
@@ -146,11 +162,12 @@ def correct_heading_elbow_or_hinge(
     )
     hinge: HeadingCorrection | None = None
     parallel = abs(elbow.axes.carrying_cos) > PARALLEL_AXES_COS
+    explained = False
     if elbow.axes.excited and not parallel:
         found = _hinge_on_check_minute(tt, q_u, q_f, w_u, w_f, acc, elbow, step_s)
         if found is None:
             return _elbow_kept(elbow, None, "")
-        hinge, whole = found
+        hinge, whole, explained = found
         if not whole:
             hinge = None
     if hinge is None:
@@ -173,9 +190,20 @@ def correct_heading_elbow_or_hinge(
         )
         if not ha.excited:
             note += f" (hinge axis: {ha.message})"
-        return ElbowOrHingeCorrection(
-            hinge.q_world_from_forearm, hinge.delta_rad, "hinge", elbow.axes, ha, note
-        )
+        if explained:
+            # the 2-DoF result explained the motion (only its pronation axis never turned): its axes
+            # are right, and its heading is free of the hinge's sign ambiguity (a horizontal hinge axis
+            # fits two headings 180 deg apart): the hinge refines that heading, it does not overturn it
+            gap = float(np.angle(np.mean(np.exp(1j * (hinge.delta_rad - elbow.delta_rad)))))
+            if abs(gap) > HEADING_AGREE_RAD:
+                return _elbow_kept(
+                    elbow,
+                    ha,
+                    f"elbow axes: {elbow.axes.message}; 2-DoF result kept (the hinge heading correction"
+                    f" is {math.degrees(gap):.0f} deg from it; {figures})",
+                )
+        q_h, d_h = hinge.q_world_from_forearm, hinge.delta_rad
+        return ElbowOrHingeCorrection(q_h, d_h, "hinge", elbow.axes, ha, note, elbow_axes_hold=explained)
     return _elbow_kept(elbow, ha, f"elbow axes: {elbow.axes.message}; 2-DoF result kept ({figures})")
 
 
@@ -196,19 +224,19 @@ def _hinge_on_check_minute(
     acc: tuple[NDArray[np.float64], NDArray[np.float64]] | None,
     elbow: ElbowHeadingCorrection,
     step_s: float | None = None,
-) -> tuple[HeadingCorrection, bool] | None:
+) -> tuple[HeadingCorrection, bool, bool] | None:
     """The check of identified 2-DoF axes (module docstring) on the most informative minute: None when
-    the 2-DoF result stands; else the hinge correction of that minute, and whether that minute is the
-    whole recording at its own rate (then it is the hinge correction of the recording). ``step_s``:
-    the median sample step of ``t`` when known."""
+    the 2-DoF result stands; else the hinge correction of that minute, whether that minute is the
+    whole recording at its own rate (then it is the hinge correction of the recording), and whether
+    the 2-DoF result explained that minute within its noise model (then only its second axis did not
+    turn: the 2-DoF axes are right, and the 2-DoF heading has no sign ambiguity). ``step_s``: the
+    median sample step of ``t`` when known."""
     block = _check_block(t, q_u, elbow.q_world_from_forearm, w_u, w_f, step_s)
     b = slice(block.start, block.stop, decimation_stride(t, CHECK_RATE_HZ, step_s))
     j1, j2 = elbow.axes.flexion_upper, elbow.axes.pronation_forearm
     q_fe = elbow.q_world_from_forearm[b]
-    if (
-        em.normalised_residual(q_u[b], q_fe, w_u[b], w_f[b], j1, j2) <= 1.0
-        and np.nanmin(em.normalised_axis_rates(q_u[b], q_fe, w_u[b], w_f[b], j1, j2)) > 1.0
-    ):
+    explained = em.normalised_residual(q_u[b], q_fe, w_u[b], w_f[b], j1, j2) <= 1.0
+    if explained and np.nanmin(em.normalised_axis_rates(q_u[b], q_fe, w_u[b], w_f[b], j1, j2)) > 1.0:
         return None  # the 2-DoF result explains that minute within its noise model, both axes turning
     acc_b = (None, None) if acc is None else (acc[0][b], acc[1][b])
     hinge = correct_heading_offline(t[b], q_u[b], q_f[b], w_u[b], w_f[b], *acc_b, dof=1)
@@ -218,7 +246,7 @@ def _hinge_on_check_minute(
     r_h = unexplained_rate_rms(q_u[b], hinge.q_world_from_forearm, w_u[b], w_f[b], ha.j_upper, None)
     if not (ha.excited and r_h**2 <= HINGE_RATIO * r_e**2):
         return None
-    return hinge, block == range(len(t)) and b.step == 1
+    return hinge, block == range(len(t)) and b.step == 1, explained
 
 
 def _check_block(

@@ -214,8 +214,9 @@ def _correct_heading(
         if result.note:
             notes.append(result.note)
         notes.extend(axes_moved_offline_note(t_s, deg) for t_s, deg in result.axes_moves)
-        # the calibration takes the 2-DoF axes only where the 2-DoF result is the one used
-        axes = result.elbow_axes if result.model == "elbow" else None
+        # the calibration takes the 2-DoF axes where the 2-DoF result is the one used, or where the
+        # hinge only refined a 2-DoF result that explained the motion (its axes hold)
+        axes = result.elbow_axes if result.model == "elbow" or result.elbow_axes_hold else None
         return result.q_world_from_forearm, axes, result.model
     hinge = correct_heading_offline(rec.t, *args, dof=1)
     if not hinge.axes.excited:
