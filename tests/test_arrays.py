@@ -45,3 +45,21 @@ def test_map_rows_equals_the_whole_series_call():
     assert np.array_equal(map_rows(qconj_mult, a, b), qconj_mult(a, b))
     # broadcasting (one quaternion against a series) is evaluated whole
     assert np.array_equal(map_rows(qconj_mult, a[0], b), qconj_mult(a[0], b))
+
+
+@pytest.mark.parametrize("n", [1, 2, 5, 8192, 8193, 8194, 2 * 8192 + 1, 2 * 8192 + 17, 180_000])
+def test_rows_matmul_is_the_matmul_bit_for_bit(n):
+    from armtrack.core.arrays import rows_matmul
+    from armtrack.core.quat import _left_matrix, _right_matrix
+
+    rng = np.random.default_rng(n)
+    base = rng.normal(size=(n, 6)) * rng.lognormal(sigma=2.0, size=(n, 1))
+    c = rng.normal(size=4)
+    layouts = {
+        "C": np.ascontiguousarray(base[:, :4]),
+        "column slice": base[:, 1:5],
+        "F": np.asfortranarray(base[:, :4]),
+    }
+    for name, a in layouts.items():
+        for m in (_left_matrix(c).T, _right_matrix(c).T, rng.normal(size=(4, 3))):
+            assert np.array_equal(rows_matmul(a, m), a @ m), name

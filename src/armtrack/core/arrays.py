@@ -1,6 +1,6 @@
 """Validation of the sample arrays every stage takes (one clear error naming the array and sample), the
-runs of a boolean mask, the per-row norm of a 3-vector series, and blockwise evaluation of per-row
-arithmetic (:func:`map_rows`)."""
+runs of a boolean mask, the per-row norm of a 3-vector series, blockwise evaluation of per-row
+arithmetic (:func:`map_rows`) and a series times a small matrix (:func:`rows_matmul`)."""
 
 from __future__ import annotations
 
@@ -72,6 +72,32 @@ def map_rows(fn: Callable[..., R], *series: Any, block: int = ROW_BLOCK) -> R:
     if isinstance(parts[0], tuple):
         return tuple(np.concatenate(p) for p in zip(*parts, strict=True))  # type: ignore[return-value]
     return np.concatenate(parts)  # type: ignore[return-value]
+
+
+def rows_matmul(a: ArrayLike, m: ArrayLike) -> FloatArray:
+    """``a @ m`` for a series ``a`` ``(N, k)`` and a small matrix ``m`` ``(k, p)``, bit for bit.
+
+    Each row's product is the BLAS's own (the same kernel, the same sums), computed on consecutive
+    blocks of :data:`ROW_BLOCK` rows written straight into one output. A block is below the size at
+    which OpenBLAS splits a product over threads, so the product runs on the calling thread: on a
+    busy machine a whole-series product waits for a second core (70 ms instead of 0.5 ms for
+    180 000 quaternions with the other core loaded), and its worker thread then spins against the
+    rest of the pipeline. No block is a single row (numpy computes one row as a vector product, whose
+    sums may differ in the last bit): a last block of one row joins the block before. Series of at
+    most one block, and other shapes, are one ``a @ m``.
+    """
+    x = np.asarray(a, dtype=float)
+    mat = np.asarray(m, dtype=float)
+    n = len(x)
+    if x.ndim != 2 or mat.ndim != 2 or n <= ROW_BLOCK:
+        return x @ mat
+    out = np.empty((n, mat.shape[1]))
+    i = 0
+    while i < n:
+        j = n if n - i <= ROW_BLOCK + 1 else i + ROW_BLOCK
+        np.matmul(x[i:j], mat, out=out[i:j])
+        i = j
+    return out
 
 
 def true_runs(mask: ArrayLike) -> list[tuple[int, int]]:

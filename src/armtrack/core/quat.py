@@ -23,6 +23,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation
 
+from armtrack.core.arrays import rows_matmul
+
 FloatArray = NDArray[np.float64]
 
 IDENTITY_WXYZ: FloatArray = np.array([1.0, 0.0, 0.0, 0.0])
@@ -90,11 +92,12 @@ def qmult(q1: ArrayLike, q2: ArrayLike) -> FloatArray:
     """Hamilton product ``q1 * q2`` (apply ``q2`` first, then ``q1``); broadcasts over leading axes."""
     a = np.asarray(q1, dtype=float)
     b = np.asarray(q2, dtype=float)
-    # a constant times a series (the common case: mountings, calibrations) is one small matmul
+    # a constant times a series (the common case: mountings, calibrations) is one small matmul,
+    # blockwise on the calling thread (:func:`rows_matmul`)
     if a.ndim == 1 and b.ndim == 2:
-        return b @ _left_matrix(a).T
+        return rows_matmul(b, _left_matrix(a).T)
     if b.ndim == 1 and a.ndim == 2:
-        return a @ _right_matrix(b).T
+        return rows_matmul(a, _right_matrix(b).T)
     w1, x1, y1, z1 = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
     w2, x2, y2, z2 = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
     return np.stack(
