@@ -63,3 +63,25 @@ def test_rows_matmul_is_the_matmul_bit_for_bit(n):
     for name, a in layouts.items():
         for m in (_left_matrix(c).T, _right_matrix(c).T, rng.normal(size=(4, 3))):
             assert np.array_equal(rows_matmul(a, m), a @ m), name
+
+
+def test_remainder_2pi_is_numpys_bit_for_bit():
+    from armtrack.core.arrays import remainder_2pi
+
+    rng = np.random.default_rng(3)
+    two_pi = 2 * np.pi
+    k = rng.integers(-5, 6, 2000)
+    x = np.concatenate(
+        [
+            rng.uniform(-10.0, 10.0, 100_000),
+            rng.normal(size=20_000) * rng.lognormal(sigma=6.0, size=20_000),
+            k * two_pi,  # exact multiples: fmod gives -0.0 for the negative ones
+            np.nextafter(k * two_pi, np.inf),
+            np.nextafter(k * two_pi, -np.inf),
+            [0.0, -0.0, 1e-300, -1e-300, -5e-324, np.pi, -np.pi, two_pi, -two_pi, np.inf, -np.inf, np.nan],
+        ]
+    )
+    with np.errstate(invalid="ignore"):  # inf: nan, as numpy's (which warns alike)
+        got, ref = remainder_2pi(x), np.remainder(x, two_pi)
+    assert np.array_equal(got, ref, equal_nan=True)
+    assert np.array_equal(np.signbit(got), np.signbit(ref))

@@ -1,6 +1,7 @@
 """Validation of the sample arrays every stage takes (one clear error naming the array and sample), the
 runs of a boolean mask, the per-row norm of a 3-vector series, blockwise evaluation of per-row
-arithmetic (:func:`map_rows`) and a series times a small matrix (:func:`rows_matmul`)."""
+arithmetic (:func:`map_rows`), a series times a small matrix (:func:`rows_matmul`) and the remainder
+by a full turn (:func:`remainder_2pi`)."""
 
 from __future__ import annotations
 
@@ -98,6 +99,19 @@ def rows_matmul(a: ArrayLike, m: ArrayLike) -> FloatArray:
         np.matmul(x[i:j], mat, out=out[i:j])
         i = j
     return out
+
+
+def remainder_2pi(x: ArrayLike) -> FloatArray:
+    """``np.remainder(x, 2 * np.pi)`` bit for bit (in ``[0, 2 pi]``, the sign of the divisor).
+
+    numpy's own definition for a positive divisor, written out: the exact ``np.fmod``, plus ``2 pi``
+    where that is negative (one rounding, as numpy's), plus ``0.0`` elsewhere (which turns a ``-0.0``
+    into numpy's ``+0.0`` and changes nothing else; nan and inf give nan). About three times as fast
+    as ``np.remainder``, which computes the floor quotient as well.
+    """
+    two_pi = 2 * np.pi
+    m = np.fmod(np.asarray(x, dtype=float), two_pi)
+    return m + np.where(m < 0, two_pi, 0.0)
 
 
 def true_runs(mask: ArrayLike) -> list[tuple[int, int]]:

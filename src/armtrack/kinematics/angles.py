@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from armtrack.core.anatomy import elbow_angles_from_quat, shoulder_angles_from_quat
-from armtrack.core.arrays import map_rows
+from armtrack.core.arrays import map_rows, remainder_2pi
 from armtrack.core.quat import qconj, qconj_mult, qmult, unit_frame_axis
 from armtrack.kinematics.calibration import Calibration, mirror_quat
 
@@ -111,7 +111,8 @@ def segment_orientations(
 
 
 def _wrap(a: FloatArray) -> FloatArray:
-    return np.remainder(a + np.pi, 2 * np.pi) - np.pi
+    """Angle(s) wrapped to ``[-pi, pi)`` (``np.remainder(a + pi, 2 pi) - pi``)."""
+    return remainder_2pi(a + np.pi) - np.pi
 
 
 class ShoulderContinuity:
