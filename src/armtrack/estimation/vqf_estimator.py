@@ -125,11 +125,16 @@ class OnboardEstimator:
 def offline_orientation(
     acc_m_s2: ArrayLike, gyr_rad_s: ArrayLike, dt_s: float, t: ArrayLike | None = None, **params: float
 ) -> FloatArray:
-    """Non-causal 6D orientation of a whole recording with VQF's offline variant, ``(N, 4)``."""
+    """Non-causal 6D orientation of a whole recording with VQF's offline variant, ``(N, 4)``.
+
+    ``t``: the sample times, for the gyroscope's scaling at dropped samples (module docstring); with
+    regular sampling every scale is exactly 1 and the gyroscope goes in as it is (the same numbers).
+    """
     acc = np.ascontiguousarray(np.asarray(acc_m_s2, dtype=float))
     gyr = np.asarray(gyr_rad_s, dtype=float)
     if t is not None:
-        dt = step_periods(np.asarray(t, dtype=float), len(acc), dt_s)
-        gyr = gyr * _gyro_scale(dt, dt_s)[:, None]
+        scale = _gyro_scale(step_periods(np.asarray(t, dtype=float), len(acc), dt_s), dt_s)
+        if not np.all(scale == 1.0):
+            gyr = gyr * scale[:, None]
     out = vqf.offlineVQF(np.ascontiguousarray(gyr), acc, None, float(dt_s), dict(params) or None)
     return np.asarray(out["quat6D"], dtype=float)
