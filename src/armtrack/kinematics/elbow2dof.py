@@ -67,6 +67,8 @@ from armtrack.kinematics.elbow_twin import hypothesis_costs
 from armtrack.kinematics.online_stage import OnlineStage, check_sample
 
 FloatArray = NDArray[np.float64]
+#: Both accelerometers' specific forces (m/s^2), ``(acc_upper, acc_forearm)``, each ``(N, 3)``.
+Accelerations = tuple[FloatArray, FloatArray]
 _NO_ACC = np.full(6, np.nan)
 
 #: Heading window of the global grid search (s): the drift is nearly constant over it.
@@ -631,11 +633,11 @@ def correct_heading_elbow_offline(
     return _correct_offline(t, q_u, q_f, gyr_u, gyr_f, axes, acc, step)
 
 
-def _accelerations(n: int, acc_u: ArrayLike | None, acc_f: ArrayLike | None) -> FloatArray | None:
-    """Both accelerometers as one checked ``(n, 6)`` array ``[acc_u, acc_f]``, or None without them."""
+def _accelerations(n: int, acc_u: ArrayLike | None, acc_f: ArrayLike | None) -> Accelerations | None:
+    """Both accelerometers, each checked ``(n, 3)`` (no joined copy), or None without them."""
     if acc_u is None or acc_f is None:
         return None
-    return np.concatenate([_check("acc_upper", acc_u, n, 3), _check("acc_forearm", acc_f, n, 3)], axis=1)
+    return _check("acc_upper", acc_u, n, 3), _check("acc_forearm", acc_f, n, 3)
 
 
 def _correct_in_parts(
@@ -645,7 +647,7 @@ def _correct_in_parts(
     gyr_u,
     gyr_f,
     split_s: list[float],
-    acc: FloatArray | None = None,
+    acc: Accelerations | None = None,
     step_s: float | None = None,
 ) -> ElbowHeadingCorrection:
     """:func:`_correct_offline` on each part between the ``split_s`` times (s), joined.
@@ -666,7 +668,13 @@ def _correct_in_parts(
         return _correct_offline(t, q_u, q_f, gyr_u, gyr_f, None, acc, step_s)
     parts = [
         _correct_offline(
-            t[a:b], q_u[a:b], q_f[a:b], gyr_u[a:b], gyr_f[a:b], None, None if acc is None else acc[a:b]
+            t[a:b],
+            q_u[a:b],
+            q_f[a:b],
+            gyr_u[a:b],
+            gyr_f[a:b],
+            None,
+            None if acc is None else (acc[0][a:b], acc[1][a:b]),
         )
         for a, b in itertools.pairwise(cuts)
     ]
@@ -696,11 +704,11 @@ def _correct_offline(
     gyr_u,
     gyr_f,
     axes: Elbow2DofAxes | None,
-    acc: FloatArray | None = None,
+    acc: Accelerations | None = None,
     step_s: float | None = None,
 ) -> ElbowHeadingCorrection:
-    """One set of axes for the whole of ``t`` (checked arrays); with the accelerometers (``acc``
-    ``(N, 6)``, upper then forearm) the mirror twin is resolved (:mod:`armtrack.kinematics.elbow_twin`).
+    """One set of axes for the whole of ``t`` (checked arrays); with the accelerometers (``acc``,
+    upper and forearm) the mirror twin is resolved (:mod:`armtrack.kinematics.elbow_twin`).
     ``step_s``: :func:`median_step` of ``t`` when known."""
     if step_s is None:
         step_s = median_step(t)
@@ -723,7 +731,7 @@ def _correct_offline(
     return ElbowHeadingCorrection(map_rows(turn_heading, q_f, delta), delta, used, wts)
 
 
-def _resolve_twin(t, q_u, q_f, gyr_u, gyr_f, acc: FloatArray, delta: FloatArray, axes: Elbow2DofAxes):
+def _resolve_twin(t, q_u, q_f, gyr_u, gyr_f, acc: Accelerations, delta: FloatArray, axes: Elbow2DofAxes):
     """``(delta, axes)``, or their mirror twin (:func:`_mirror`) when the joint-centre accelerations
     say so (:func:`_twin_costs`)."""
     if _twin_costs(t, q_u, q_f, gyr_u, gyr_f, acc, delta, axes).twin_wins:
@@ -736,10 +744,10 @@ def _mirror(delta: FloatArray, axes: Elbow2DofAxes) -> tuple[FloatArray, Elbow2D
     return delta + np.pi, replace(axes, carrying_cos=-float(axes.carrying_cos))
 
 
-def _twin_costs(t, q_u, q_f, gyr_u, gyr_f, acc: FloatArray, delta: FloatArray, axes: Elbow2DofAxes):
-    """:func:`armtrack.kinematics.elbow_twin.hypothesis_costs` of a fit (``acc`` (N, 6): upper, forearm)."""
+def _twin_costs(t, q_u, q_f, gyr_u, gyr_f, acc: Accelerations, delta: FloatArray, axes: Elbow2DofAxes):
+    """:func:`armtrack.kinematics.elbow_twin.hypothesis_costs` of a fit (``acc``: upper, forearm)."""
     j1, j2, c = _unit(axes.flexion_upper), _unit(axes.pronation_forearm), float(axes.carrying_cos)
-    return hypothesis_costs(t, q_u, q_f, gyr_u, gyr_f, acc[:, :3], acc[:, 3:], delta, j1, j2, c)
+    return hypothesis_costs(t, q_u, q_f, gyr_u, gyr_f, acc[0], acc[1], delta, j1, j2, c)
 
 
 def _twin_costs_causal(t, q_u, q_f, gyr_u, gyr_f, acc: FloatArray, delta: FloatArray, axes: Elbow2DofAxes):
@@ -753,7 +761,7 @@ def _twin_costs_causal(t, q_u, q_f, gyr_u, gyr_f, acc: FloatArray, delta: FloatA
     q_uo = offline_orientation(acc[:, :3], gyr_u, dt, t=t)
     q_fo = offline_orientation(acc[:, 3:], gyr_f, dt, t=t)
     d_off = delta + _z_twist(qmult(q_uo, qconj(q_u))) - _z_twist(qmult(q_fo, qconj(q_f)))
-    return _twin_costs(t, q_uo, q_fo, gyr_u, gyr_f, acc, d_off, axes)
+    return _twin_costs(t, q_uo, q_fo, gyr_u, gyr_f, (acc[:, :3], acc[:, 3:]), d_off, axes)
 
 
 def _z_twist(q: FloatArray) -> FloatArray:
