@@ -225,21 +225,24 @@ def viterbi(
     # the transition costs of each distinct step sigma, once (windows are mostly evenly spaced)
     sig_u, which = np.unique(sig, return_inverse=True)
     trans = diff2[None] / (sig_u**2)[:, None, None]
+    steps = [trans[i] for i in which.tolist()]  # the transition costs into each window k >= 1
     acc = cost[:, 0].copy()
-    back = np.zeros((B, W, G), dtype=np.intp)
-    batch, rows = np.arange(B)[:, None], np.arange(G)[None, :]
-    tot = np.empty((B, G, G))
+    back = np.zeros((W, B, G), dtype=np.intp)  # back[k, b, to]: the best "from" bin of window k - 1
+    tot = np.empty((B, G, G))  # [b, to, from]
+    tot_flat = tot.reshape(-1)
+    row_start = np.arange(B * G).reshape(B, G) * G  # flat index of tot[b, to, 0]
+    best = np.empty((B, G), dtype=np.intp)
     for k in range(1, W):
-        np.add(acc[:, None, :], trans[which[k - 1]], out=tot)  # [b, to, from]
-        arg = np.argmin(tot, axis=2)
-        back[:, k] = arg
-        acc = tot[batch, rows, arg]
+        np.add(acc[:, None, :], steps[k - 1], out=tot)
+        tot.argmin(axis=2, out=back[k])
+        np.add(row_start, back[k], out=best)
+        acc = tot_flat.take(best)  # tot[b, to, back[k, b, to]]
         acc += cost[:, k]
     path = np.empty((B, W), dtype=np.intp)
     path[:, -1] = np.argmin(acc, axis=1)
     total = acc[np.arange(B), path[:, -1]]
     for k in range(W - 1, 0, -1):
-        path[:, k - 1] = back[np.arange(B), k, path[:, k]]
+        path[:, k - 1] = back[k, np.arange(B), path[:, k]]
     return path, total
 
 
