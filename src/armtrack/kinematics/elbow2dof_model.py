@@ -187,27 +187,35 @@ def smooth_heading(
     K = len(x0)
     u = (t - t[0]) / knot_s
     k0 = np.minimum(np.floor(u).astype(int), K - 2)
-    al = u - k0
+    k1 = k0 + 1
+    al = u - k0  # the weight of knot k1 in a sample's delta
+    bl = 1 - al  # that of knot k0
+    w00, w11 = bl**2, al**2  # the normal equations' interpolation weights, fixed over the iterations
     P = hm.smoothness_prior(t, knot_s, K, rest)
 
     var = sig * sig * inflation
+    sd = np.sqrt(var)
     x = x0.copy()
     wts = np.ones_like(sig)
     for _ in range(iterations):
-        delta = (1 - al) * x[k0] + al * x[k0 + 1]
+        delta = bl * x[k0] + al * x[k1]
         r, d = evaluate(coef, delta)
-        wts = robust_weights(r / np.sqrt(var))
-        h = np.sum(wts * d * d / var, axis=1)
-        gr = np.sum(wts * d * r / var, axis=1)
+        wts = robust_weights(r / sd)
+        hw = wts * d * d / var
+        gw = wts * d * r / var
+        # the sums over both residuals: numpy's sum over the axis, written out (it differs only in the
+        # sign of a zero sum of two -0.0, which the bincounts below, starting from +0.0, do not see)
+        h = hw[:, 0] + hw[:, 1]
+        gr = gw[:, 0] + gw[:, 1]
         A = P.copy()
-        A[2] += np.bincount(k0, h * (1 - al) ** 2, K) + np.bincount(k0 + 1, h * al**2, K) + 1e-9
-        A[1, 1:] += np.bincount(k0, h * al * (1 - al), K)[:-1]
-        g = np.bincount(k0, gr * (1 - al), K) + np.bincount(k0 + 1, gr * al, K) + hm.banded_sym_times(P, x)
+        A[2] += np.bincount(k0, h * w00, K) + np.bincount(k1, h * w11, K) + 1e-9
+        A[1, 1:] += np.bincount(k0, h * al * bl, K)[:-1]
+        g = np.bincount(k0, gr * bl, K) + np.bincount(k1, gr * al, K) + hm.banded_sym_times(P, x)
         step = solveh_banded(A, -g, lower=False)
         x = x + step
         if np.max(np.abs(step)) < 1e-6:
             break
-    delta = (1 - al) * x[k0] + al * x[k0 + 1]
+    delta = bl * x[k0] + al * x[k1]
     return x, delta, wts[:, 0] * wts[:, 1]
 
 
