@@ -174,6 +174,26 @@ class ElbowHeadingCorrection:
         self.carrying_cos = self.axes.carrying_cos
 
 
+@dataclass(frozen=True)
+class DecimatedSamples:
+    """Every ``stride``-th sample of a recording from the first (checked arrays): the samples the
+    heading is smoothed on (:data:`SMOOTH_RATE_HZ`), gathered once for the band-slide search and the
+    correction that follows it. Shapes as :func:`correct_heading_elbow_offline`'s, ``len(t)`` rows."""
+
+    stride: int
+    t: FloatArray
+    q_u: FloatArray
+    q_f: FloatArray
+    gyr_u: FloatArray
+    gyr_f: FloatArray
+
+    @classmethod
+    def of(cls, stride: int, t, q_u, q_f, gyr_u, gyr_f) -> DecimatedSamples:
+        """The samples ``0, stride, 2 stride, ...`` of the given arrays."""
+        idx = np.arange(0, len(t), stride)
+        return cls(stride, *(np.take(a, idx, axis=0) for a in (t, q_u, q_f, gyr_u, gyr_f)))
+
+
 def _check_time(t: ArrayLike) -> FloatArray:
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or len(t) < 2:
@@ -417,7 +437,7 @@ def _fit_indices(
     return np.concatenate([idx[bounds[k] : bounds[k + 1]] for k in chosen])
 
 
-def _window_forms(t, q_u, q_f, gyr_u, gyr_f, step_s: float | None = None):
+def _window_forms(sub: DecimatedSamples):
     """Per :data:`WINDOW_S` window, the gyro residual's cost as a function of twist and heading.
 
     On the samples decimated to :data:`SMOOTH_RATE_HZ`, the residual of the flexion-axis twist
@@ -425,10 +445,10 @@ def _window_forms(t, q_u, q_f, gyr_u, gyr_f, step_s: float | None = None):
     c_z)`` with ``u = (cos delta, sin delta, 1)`` (as :func:`_twist_search`, uncapped), so a window's
     cost is ``u^T M(alpha) u`` with ``M = cos^2 Syy + sin^2 Szz + cos sin Syz`` from three 3x3 sums.
     Returns ``(window start times (W,), syy, szz, syz (W, 3, 3))``, normalised by the noise model
-    (variances inflated by the correlation time). ``step_s``: :func:`median_step` of ``t`` when known.
+    (variances inflated by the correlation time). ``sub``: the samples decimated to
+    :data:`SMOOTH_RATE_HZ`.
     """
-    idx = np.arange(0, len(t), decimation_stride(t, SMOOTH_RATE_HZ, step_s))
-    t, q_u, q_f, gyr_u, gyr_f = t[idx], q_u[idx], q_f[idx], gyr_u[idx], gyr_f[idx]
+    t, q_u, q_f, gyr_u, gyr_f = sub.t, sub.q_u, sub.q_f, sub.gyr_u, sub.gyr_f
     dt = median_step(t)
     scale = 1.0 / math.sqrt(max(hm.CORRELATION_TIME_S / dt, 1.0))
     inv = scale / em.sigmas(gyr_u, gyr_f)[:, 0:1]
@@ -537,7 +557,9 @@ def _twist_moves(block, alpha, gap, wcost) -> list[tuple[int, float]]:
     return moves
 
 
-def slide_splits(t, q_u, q_f, gyr_u, gyr_f, step_s: float | None = None) -> list[tuple[float, float]]:
+def slide_splits(
+    t, q_u, q_f, gyr_u, gyr_f, step_s: float | None = None, *, decimated: DecimatedSamples | None = None
+) -> list[tuple[float, float]]:
     """Where a band slid round the arm: ``[(time s, angle rad), ...]`` (checked arrays).
 
     The flexion axis' twist in the upper band's frame per :data:`SLIDE_BLOCK_S` block
@@ -548,9 +570,14 @@ def slide_splits(t, q_u, q_f, gyr_u, gyr_f, step_s: float | None = None) -> list
     seen: a slide of the forearm band about its own axis (the pronation axis is that axis), and one
     while the twist is not identified (an upper arm hanging still: the band's turn is then a heading
     step, and splitting there does not help, since each part's twist is as unknown). ``step_s``:
-    :func:`median_step` of ``t`` when known.
+    :func:`median_step` of ``t`` when known; ``decimated``: the samples decimated to
+    :data:`SMOOTH_RATE_HZ` (:func:`decimation_stride`) when the caller has them (gathered here otherwise).
     """
-    t_win, syy, szz, syz = _window_forms(t, q_u, q_f, gyr_u, gyr_f, step_s)
+    if decimated is None:
+        decimated = DecimatedSamples.of(
+            decimation_stride(t, SMOOTH_RATE_HZ, step_s), t, q_u, q_f, gyr_u, gyr_f
+        )
+    t_win, syy, szz, syz = _window_forms(decimated)
     if len(t_win) < 2:
         return []
     wcost = _form_cost(syy, szz, syz, _twist_grid(), np.linspace(-np.pi, np.pi, DELTA_BINS, endpoint=False))
@@ -627,9 +654,12 @@ def correct_heading_elbow_offline(
     acc = _accelerations(len(t), acc_upper, acc_forearm)
     step = median_step(t) if step_s is None else step_s
     if axes is None and t[-1] - t[0] >= 2 * SLIDE_BLOCK_S:
-        splits = slide_splits(t, q_u, q_f, gyr_u, gyr_f, step)
+        # the 5 Hz samples, gathered once for the search and, when it finds no slide, the correction
+        sub = DecimatedSamples.of(decimation_stride(t, SMOOTH_RATE_HZ, step), t, q_u, q_f, gyr_u, gyr_f)
+        splits = slide_splits(t, q_u, q_f, gyr_u, gyr_f, step, decimated=sub)
         if splits:
             return _correct_in_parts(t, q_u, q_f, gyr_u, gyr_f, [ts for ts, _ in splits], acc, step)
+        return _correct_offline(t, q_u, q_f, gyr_u, gyr_f, axes, acc, step, sub)
     return _correct_offline(t, q_u, q_f, gyr_u, gyr_f, axes, acc, step)
 
 
@@ -706,10 +736,13 @@ def _correct_offline(
     axes: Elbow2DofAxes | None,
     acc: Accelerations | None = None,
     step_s: float | None = None,
+    decimated: DecimatedSamples | None = None,
 ) -> ElbowHeadingCorrection:
     """One set of axes for the whole of ``t`` (checked arrays); with the accelerometers (``acc``,
     upper and forearm) the mirror twin is resolved (:mod:`armtrack.kinematics.elbow_twin`).
-    ``step_s``: :func:`median_step` of ``t`` when known."""
+    ``step_s``: :func:`median_step` of ``t`` when known; ``decimated``: the samples decimated to
+    :data:`SMOOTH_RATE_HZ` (:func:`decimation_stride`) when the caller has them (used when they are
+    the ones smoothed here: at least two)."""
     if step_s is None:
         step_s = median_step(t)
     if axes is None:
@@ -717,10 +750,11 @@ def _correct_offline(
     stride = decimation_stride(t, SMOOTH_RATE_HZ, step_s)
     if len(t) <= stride:  # fewer than two smoothed samples: smooth them all
         stride = 1
-    idx = np.arange(0, len(t), stride)
-    ts = t[idx]
-    dt_s = median_step(ts)
-    _, _, wts_s, (t_knots, knots) = _fit(ts, q_u[idx], q_f[idx], gyr_u[idx], gyr_f[idx], dt_s, axes)
+    sub = decimated
+    if sub is None or sub.stride != stride:
+        sub = DecimatedSamples.of(stride, t, q_u, q_f, gyr_u, gyr_f)
+    dt_s = median_step(sub.t)
+    _, _, wts_s, (t_knots, knots) = _fit(sub.t, sub.q_u, sub.q_f, sub.gyr_u, sub.gyr_f, dt_s, axes)
     delta = np.interp(t, t_knots, knots)
     # the weight of the last smoothed sample at or before each sample (``t`` increases strictly, so
     # sample i follows smoothed sample i // stride)
