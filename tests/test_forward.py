@@ -60,3 +60,27 @@ def test_anthropometric_defaults():
         segment_lengths(175)
     with pytest.raises(ValueError, match="table"):
         segment_lengths(1.7, "nope")
+
+
+@pytest.mark.parametrize("side", ["right", "left"])
+@pytest.mark.parametrize("n", [1, 2, 300, 2 * 8192 + 1, 3 * 8192 + 500])
+def test_arm_kinematics_equals_the_separate_stages_bit_for_bit(side, n):
+    from armtrack.core.anatomy import quat_mounting
+    from armtrack.core.arrays import map_rows
+    from armtrack.core.quat import qconj_mult
+    from armtrack.kinematics.angles import joint_angles_from_segments, segment_orientations
+    from armtrack.kinematics.forward import arm_kinematics, positions_from_segments
+
+    rng = np.random.default_rng(n)
+    qu, qf = normalize(rng.normal(size=(n, 4))), normalize(rng.normal(size=(n, 4)))
+    qu[: n // 3] = Q_WORLD_FROM_REF  # a hanging stretch (shoulder gimbal hold)
+    cal = Calibration(quat_mounting(0.4), quat_mounting(-1.1), 0.7, side=side).with_lengths(height_m=1.8)
+    got = arm_kinematics(qu, qf, cal)
+    q_rel = map_rows(qconj_mult, qu, qf)
+    segments = segment_orientations(qu, qf, cal)
+    ref = joint_angles_from_segments(segments, qu, qf, q_upper_from_forearm=q_rel)
+    elbow, wrist = positions_from_segments(segments, cal)
+    assert np.array_equal(got.q_upper_from_forearm, q_rel)
+    for name, v in vars(ref).items():
+        assert np.array_equal(getattr(got.angles, name), v), name
+    assert np.array_equal(got.elbow_pos, elbow) and np.array_equal(got.wrist_pos, wrist)

@@ -56,6 +56,19 @@ def row_norm(v: ArrayLike) -> FloatArray:
     return np.sqrt(x * x + y * y + z * z)
 
 
+def row_blocks(n: int, block: int = ROW_BLOCK) -> list[slice]:
+    """Consecutive slices of ``block`` rows covering ``n`` rows; a last block of one row joins the one
+    before (numpy computes a single row's matrix product as a vector product, whose sums may differ in
+    the last bit from the matrix product's: :func:`rows_matmul`)."""
+    out = []
+    i = 0
+    while i < n:
+        j = n if n - i <= block + 1 else i + block
+        out.append(slice(i, j))
+        i = j
+    return out
+
+
 def map_rows(fn: Callable[..., R], *series: Any, block: int = ROW_BLOCK) -> R:
     """``fn(*series)``, evaluated on consecutive blocks of :data:`ROW_BLOCK` rows and joined.
 
@@ -63,13 +76,15 @@ def map_rows(fn: Callable[..., R], *series: Any, block: int = ROW_BLOCK) -> R:
     array or a tuple of arrays with the rows along the first axis. For a ``fn`` that treats each row on
     its own (elementwise arithmetic: no reductions, scans or matrix products across rows) the result is
     the whole-series call's, bit for bit, but a long chain of operations on a long series runs on
-    blocks that stay in the CPU cache instead of streaming every temporary through memory. Series of
-    different lengths (broadcasting) or shorter than a block are evaluated whole.
+    blocks that stay in the CPU cache instead of streaming every temporary through memory (the blocks
+    of :func:`row_blocks`: no single-row block, so a ``fn`` that multiplies by a constant matrix,
+    :func:`rows_matmul`, sees the same products as on the whole series). Series of different lengths
+    (broadcasting) or shorter than a block are evaluated whole.
     """
     n = len(series[0])
     if n <= block or any(np.ndim(s) == 0 or len(s) != n for s in series):
         return fn(*series)
-    parts = [fn(*(s[i : i + block] for s in series)) for i in range(0, n, block)]
+    parts = [fn(*(s[b] for s in series)) for b in row_blocks(n, block)]
     if isinstance(parts[0], tuple):
         return tuple(np.concatenate(p) for p in zip(*parts, strict=True))  # type: ignore[return-value]
     return np.concatenate(parts)  # type: ignore[return-value]
@@ -83,21 +98,16 @@ def rows_matmul(a: ArrayLike, m: ArrayLike) -> FloatArray:
     which OpenBLAS splits a product over threads, so the product runs on the calling thread: on a
     busy machine a whole-series product waits for a second core (70 ms instead of 0.5 ms for
     180 000 quaternions with the other core loaded), and its worker thread then spins against the
-    rest of the pipeline. No block is a single row (numpy computes one row as a vector product, whose
-    sums may differ in the last bit): a last block of one row joins the block before. Series of at
-    most one block, and other shapes, are one ``a @ m``.
+    rest of the pipeline. The blocks are :func:`row_blocks` (none a single row, which numpy computes
+    as a vector product). Series of at most one block, and other shapes, are one ``a @ m``.
     """
     x = np.asarray(a, dtype=float)
     mat = np.asarray(m, dtype=float)
-    n = len(x)
-    if x.ndim != 2 or mat.ndim != 2 or n <= ROW_BLOCK:
+    if x.ndim != 2 or mat.ndim != 2 or len(x) <= ROW_BLOCK:
         return x @ mat
-    out = np.empty((n, mat.shape[1]))
-    i = 0
-    while i < n:
-        j = n if n - i <= ROW_BLOCK + 1 else i + ROW_BLOCK
-        np.matmul(x[i:j], mat, out=out[i:j])
-        i = j
+    out = np.empty((len(x), mat.shape[1]))
+    for b in row_blocks(len(x)):
+        np.matmul(x[b], mat, out=out[b])
     return out
 
 

@@ -217,19 +217,31 @@ def joint_angles_from_segments(
         vectors: tuple[FloatArray, ...] = (np.asarray(q_upper_from_forearm, dtype=float),)
     else:
         vectors = (np.asarray(q_world_from_upper, dtype=float), np.asarray(q_world_from_forearm, dtype=float))
-
-    def per_sample(q_rh: FloatArray, q_wh: FloatArray, q_wf: FloatArray, *vec: FloatArray) -> tuple:
-        """The exact (wrapped) shoulder and elbow angles and the arm-vector angle of each sample."""
-        angle = arm_vector_angle_from_relative(*vec) if len(vec) == 1 else arm_vector_angle(*vec)
-        return (
-            *shoulder_angles_from_quat(q_rh),
-            *elbow_angles_from_quat(qconj_mult(q_wh, q_wf)),
-            angle,
-        )
-
     # each sample on its own: blockwise over a series (the same numbers, from the CPU cache)
-    plane, elev, rot, flex, carry, pron, angle = map_rows(per_sample, q_rh, q_wh, q_wf, *vectors)
-    single = np.ndim(q_rh) == 1
+    exact = map_rows(exact_angles, q_rh, q_wh, q_wf, *vectors)
+    return joint_angles_from_exact(exact, np.ndim(q_rh) == 1, continuous, gimbal_hold_rad)
+
+
+def exact_angles(q_rh: FloatArray, q_wh: FloatArray, q_wf: FloatArray, *vec: FloatArray) -> tuple:
+    """The exact (wrapped) angles of each sample, in :class:`JointAngles`' order, from the segment
+    orientations of :func:`segment_orientations` and the arm vectors' source: the relative orientation
+    ``q_upper_from_forearm`` alone, or both sensor orientations (upper, forearm). Per sample only (any
+    block of rows gives the same numbers)."""
+    angle = arm_vector_angle_from_relative(*vec) if len(vec) == 1 else arm_vector_angle(*vec)
+    return (
+        *shoulder_angles_from_quat(q_rh),
+        *elbow_angles_from_quat(qconj_mult(q_wh, q_wf)),
+        angle,
+    )
+
+
+def joint_angles_from_exact(
+    exact: tuple, single: bool, continuous: bool = True, gimbal_hold_rad: float = GIMBAL_HOLD_RAD
+) -> JointAngles:
+    """:class:`JointAngles` of :func:`exact_angles`' output: the shoulder's plane and rotation made
+    continuous over a series (``continuous``, :class:`ShoulderContinuity`); floats for one sample
+    (``single``)."""
+    plane, elev, rot, flex, carry, pron, angle = exact
     if continuous and not single:
         plane, rot = ShoulderContinuity(gimbal_hold_rad).process(plane, elev, rot)
     vals = [plane, elev, rot, flex, carry, pron, angle]

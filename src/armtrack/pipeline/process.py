@@ -25,16 +25,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from armtrack.core.arrays import map_rows
-from armtrack.core.quat import qconj_mult, quat_from_roll_pitch_yaw, roll_pitch_yaw_from_quat
+from armtrack.core.quat import quat_from_roll_pitch_yaw, roll_pitch_yaw_from_quat
 from armtrack.core.recording import Recording
 from armtrack.estimation.accelerometer_check import rest_norm_check
 from armtrack.estimation.report import ReportEstimator, arm_vector, elbow_angle_from_arm_vectors
 from armtrack.estimation.vqf_estimator import OnboardEstimator, VqfEstimator, offline_orientation
-from armtrack.kinematics.angles import joint_angles_from_segments, segment_orientations
 from armtrack.kinematics.anthropometry import DEFAULT_HEIGHT_M
 from armtrack.kinematics.calibration import Calibration, auto_calibration
 from armtrack.kinematics.elbow2dof import Elbow2DofAxes
-from armtrack.kinematics.forward import positions_from_segments
+from armtrack.kinematics.forward import arm_kinematics
 from armtrack.kinematics.heading import OnlineHeadingCorrector, correct_heading_offline
 from armtrack.kinematics.joint_model import OnlineElbowOrHingeCorrector, correct_heading_elbow_or_hinge
 
@@ -145,8 +144,6 @@ def process_recording(
             q_f, elbow_axes, model_used = _correct_heading(rec, q_u, q_f, joint, online, notes)
             quats["forearm"] = q_f
             _put_quat(cols, "forearm_quat", q_f)
-        q_rel = map_rows(qconj_mult, q_u, q_f)
-        _put_quat(cols, "rel_quat", q_rel)
         if calibration is None and method == "report":
             # the 2017 method has no calibration: the default Myo mounting, as the report wore them
             calibration = Calibration(side=side).with_lengths(height_m=height_m or DEFAULT_HEIGHT_M)
@@ -154,18 +151,18 @@ def process_recording(
             calibration = _default_calibration(rec, q_u, q_f, online, side, height_m, notes, elbow_axes)
         elif height_m is not None:
             calibration = calibration.with_lengths(height_m=height_m)
-        segments = segment_orientations(q_u, q_f, calibration)
-        angles = joint_angles_from_segments(segments, q_u, q_f, q_upper_from_forearm=q_rel).as_deg()
+        arm = arm_kinematics(q_u, q_f, calibration)  # relative orientation, angles and positions
+        _put_quat(cols, "rel_quat", arm.q_upper_from_forearm)
+        angles = arm.angles.as_deg()
         if method == "report":
             # the report's own elbow angle: arccos of its arm vectors' dot product
             angles["elbow_angle_deg"] = np.degrees(
                 elbow_angle_from_arm_vectors(arm_vector(*eulers["upper"].T), arm_vector(*eulers["forearm"].T))
             )
         cols.update(angles)
-        elbow, wrist = positions_from_segments(segments, calibration)
         for i, c in enumerate("xyz"):
-            cols[f"elbow_pos_{c}"] = elbow[:, i]
-            cols[f"wrist_pos_{c}"] = wrist[:, i]
+            cols[f"elbow_pos_{c}"] = arm.elbow_pos[:, i]
+            cols[f"wrist_pos_{c}"] = arm.wrist_pos[:, i]
     report(1.0, "done")
     ordered = {k: cols[k] for k in _column_order(cols)}
     meta = {"method": method, "online": str(online).lower(), "orientation": orientation}
