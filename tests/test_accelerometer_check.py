@@ -86,3 +86,15 @@ def test_only_still_stretches_count():
     acc, gyr = _still(n=1000, norm=GRAVITY_M_S2 * 1.1)
     acc += np.random.default_rng(3).normal(scale=2.0, size=acc.shape)  # shaken, not still
     assert rest_norm_check(acc, gyr, 0.02) is None
+
+
+def test_the_callers_rate_norm_gives_the_same_check():
+    from armtrack.core.arrays import row_norm
+    from armtrack.sources.simulator import simulate
+
+    rec, _ = simulate("drinking", 60.0, seed=4)
+    for s in rec.sensors.values():
+        ref = rest_norm_check(s.acc_m_s2, s.gyr_rad_s, rec.dt_s)
+        assert rest_norm_check(s.acc_m_s2, s.gyr_rad_s, rec.dt_s, gyr_norm=row_norm(s.gyr_rad_s)) == ref
+    with pytest.raises(ValueError, match="gyr_norm"):
+        rest_norm_check(s.acc_m_s2, s.gyr_rad_s, rec.dt_s, gyr_norm=np.zeros(3))

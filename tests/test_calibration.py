@@ -470,3 +470,18 @@ def test_process_recording_passes_the_corrector_axes_to_the_calibration():
     assert _twist_err_deg(out.calibration, tu) < 3.0
     flex = np.deg2rad(out.columns["elbow_flexion_deg"])
     assert _mae_deg(flex, tr.elbow_flexion_rad) < 3.0
+
+
+@pytest.mark.parametrize("side", ["right", "left"])
+def test_auto_calibration_with_the_callers_rate_norms_is_the_same(side):
+    from armtrack.core.arrays import row_norm
+
+    sim = pytest.importorskip("armtrack.sources.simulator")
+    rec, tr = sim.simulate("random", 60.0, 3)
+    qu, qf = tr.q_world_from_upper_sensor, tr.q_world_from_forearm_sensor
+    ref = auto_calibration(rec, qu, qf, side=side)
+    norms = (row_norm(rec.sensors["upper"].gyr_rad_s), row_norm(rec.sensors["forearm"].gyr_rad_s))
+    got = auto_calibration(rec, qu, qf, side=side, gyr_norms=norms)
+    assert np.array_equal(got.q_humerus_from_upper_sensor, ref.q_humerus_from_upper_sensor)
+    assert np.array_equal(got.q_forearm_from_forearm_sensor, ref.q_forearm_from_forearm_sensor)
+    assert got.heading_ref_rad == ref.heading_ref_rad and repr(got.quality) == repr(ref.quality)

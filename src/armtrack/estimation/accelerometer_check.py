@@ -52,9 +52,16 @@ class AccelerometerCheck:
         return math.degrees(math.atan(abs(self.deviation)))
 
 
-def still_mask(acc: NDArray[np.float64], gyr: NDArray[np.float64], dt_s: float) -> NDArray[np.bool_]:
-    """Samples inside still runs (see module docstring)."""
-    slow = row_norm(gyr) < REST_RATE_RAD_S
+def still_mask(
+    acc: NDArray[np.float64],
+    gyr: NDArray[np.float64],
+    dt_s: float,
+    *,
+    gyr_norm: NDArray[np.float64] | None = None,
+) -> NDArray[np.bool_]:
+    """Samples inside still runs (see module docstring). ``gyr_norm``: :func:`row_norm` of ``gyr`` when
+    the caller has it."""
+    slow = (row_norm(gyr) if gyr_norm is None else gyr_norm) < REST_RATE_RAD_S
     out = np.zeros(len(acc), dtype=bool)
     min_len = max(2, math.ceil(MIN_RUN_S / dt_s))
     for a, b in true_runs(slow):
@@ -67,14 +74,28 @@ def still_mask(acc: NDArray[np.float64], gyr: NDArray[np.float64], dt_s: float) 
 
 
 def rest_norm_check(
-    acc_m_s2: ArrayLike, gyr_rad_s: ArrayLike, dt_s: float, sensor: str = "sensor"
+    acc_m_s2: ArrayLike,
+    gyr_rad_s: ArrayLike,
+    dt_s: float,
+    sensor: str = "sensor",
+    *,
+    gyr_norm: ArrayLike | None = None,
 ) -> AccelerometerCheck | None:
-    """Check one sensor (see module docstring); ``None`` when it is still for less than :data:`MIN_REST_S`."""
+    """Check one sensor (see module docstring); ``None`` when it is still for less than :data:`MIN_REST_S`.
+
+    ``gyr_norm``: the rate's norm per sample, :func:`row_norm` of ``gyr_rad_s`` ``(N,)``, when the
+    caller has it (computed here otherwise).
+    """
     acc = check_series("acc_m_s2", acc_m_s2)
     gyr = check_series("gyr_rad_s", gyr_rad_s, len(acc))
     if not dt_s > 0:
         raise ValueError(f"dt_s must be positive, got {dt_s}")
-    rest = still_mask(acc, gyr, dt_s)
+    norm_g = None
+    if gyr_norm is not None:
+        norm_g = np.asarray(gyr_norm, dtype=float)
+        if norm_g.shape != (len(gyr),):
+            raise ValueError(f"gyr_norm must have shape ({len(gyr)},), got {norm_g.shape}")
+    rest = still_mask(acc, gyr, dt_s, gyr_norm=norm_g)
     rest_s = float(rest.sum()) * dt_s
     if rest_s < MIN_REST_S:
         return None

@@ -931,6 +931,7 @@ def auto_calibration(
     height_m: float = DEFAULT_HEIGHT_M,
     flexion_pronation_rad: float = 0.0,
     axes: Elbow2DofAxes | None = None,
+    gyr_norms: tuple[ArrayLike, ArrayLike] | None = None,
 ) -> Calibration:
     """Calibrate from the recording itself (the default when the user gives no calibration file).
 
@@ -967,6 +968,8 @@ def auto_calibration(
     Without orientations the gyro-only hinge fit (:func:`hinge_axes_from_gyro`) refines the upper
     band's twist when the motion looks like a hinge (a subsample as well).
     ``flexion_pronation_rad`` applies to that gyro-only path (see :func:`calibrate_functional`).
+    ``gyr_norms``: the upper and forearm rates' norms per sample (:func:`row_norm` of each gyroscope,
+    ``(N,)``; a mirrored arm's are the same) when the caller has them (computed here otherwise).
     """
     _check_side(side)
     for name in ("upper", "forearm"):
@@ -1002,7 +1005,15 @@ def auto_calibration(
     if qwu is not None and qwf is not None:
         acc_u_all = _side_v(su.acc_m_s2, side)
         assert acc_u_all is not None
-        found = _auto_from_orientations(qwu, qwf, acc_u_all, gyr_u_all, gyr_f_all, quality, axes, side)
+        rate = None
+        if gyr_norms is not None:
+            norm_u, norm_f = (np.asarray(g, dtype=float) for g in gyr_norms)
+            if norm_u.shape != (n,) or norm_f.shape != (n,):
+                raise ValueError(f"gyr_norms must have shape ({n},) each, got {norm_u.shape}, {norm_f.shape}")
+            rate = norm_u + norm_f
+        found = _auto_from_orientations(
+            qwu, qwf, acc_u_all, gyr_u_all, gyr_f_all, quality, axes, side, rate=rate
+        )
         if found is not None:
             q_hu, q_ff = found
     else:
@@ -1024,13 +1035,17 @@ def _auto_from_orientations(
     quality: dict[str, Any],
     axes: Elbow2DofAxes | None = None,
     side: str = "right",
+    *,
+    rate: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray] | None:
     """Steps 1-2 and 4 of :func:`auto_calibration` (mirrored, heading-consistent inputs) or None.
 
     ``axes``: the heading corrector's axes in the unmirrored sensor frames (mirrored here for ``side``);
-    used instead of the fit when ``axes.excited``.
+    used instead of the fit when ``axes.excited``. ``rate``: ``row_norm(gyr_u) + row_norm(gyr_f)``
+    when the caller has it.
     """
-    rate = row_norm(gyr_u) + row_norm(gyr_f)  # NaN rows are never picked
+    if rate is None:
+        rate = row_norm(gyr_u) + row_norm(gyr_f)  # NaN rows are never picked
     idx = _excitation_subsample(rate)
     idx = idx[np.isfinite(qwu[idx]).all(axis=1) & np.isfinite(qwf[idx]).all(axis=1)]
     uni = _uniform_subsample(len(qwu), SIGN_MAX_SAMPLES)

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from armtrack.core.arrays import map_rows
+from armtrack.core.arrays import map_rows, row_norm
 from armtrack.core.quat import quat_from_roll_pitch_yaw, roll_pitch_yaw_from_quat
 from armtrack.core.recording import Recording
 from armtrack.estimation.accelerometer_check import rest_norm_check
@@ -120,10 +120,12 @@ def process_recording(
     report(0.5, "arm")
     cols: dict[str, FloatArray] = {"t": rec.t.copy()}
     notes: list[str] = []
+    # each gyroscope's rate norm per sample, once for the accelerometer check and the calibration
+    gyr_norm = {name: row_norm(s.gyr_rad_s) for name, s in rec.sensors.items()}
     for name in rec.sensor_names:
         _put_quat(cols, f"{name}_quat", quats[name])
         s = rec.sensors[name]
-        check = rest_norm_check(s.acc_m_s2, s.gyr_rad_s, rec.dt_s, sensor=name)
+        check = rest_norm_check(s.acc_m_s2, s.gyr_rad_s, rec.dt_s, sensor=name, gyr_norm=gyr_norm[name])
         if check is not None and check.message:
             notes.append(check.message)
     if "upper" in quats:
@@ -148,7 +150,17 @@ def process_recording(
             # the 2017 method has no calibration: the default Myo mounting, as the report wore them
             calibration = Calibration(side=side).with_lengths(height_m=height_m or DEFAULT_HEIGHT_M)
         elif calibration is None:
-            calibration = _default_calibration(rec, q_u, q_f, online, side, height_m, notes, elbow_axes)
+            calibration = _default_calibration(
+                rec,
+                q_u,
+                q_f,
+                online,
+                side,
+                height_m,
+                notes,
+                elbow_axes,
+                (gyr_norm["upper"], gyr_norm["forearm"]),
+            )
         elif height_m is not None:
             calibration = calibration.with_lengths(height_m=height_m)
         arm = arm_kinematics(q_u, q_f, calibration)  # relative orientation, angles and positions
@@ -277,16 +289,18 @@ def _default_calibration(
     height_m: float | None,
     notes: list[str],
     axes: Elbow2DofAxes | None = None,
+    gyr_norms: tuple[FloatArray, FloatArray] | None = None,
 ) -> Calibration:
     """Auto calibration offline; the default mounting online (causal). Notes say what was done.
 
-    ``axes``: the heading correction's 2-DoF elbow axes (preferred by the calibration when identified).
+    ``axes``: the heading correction's 2-DoF elbow axes (preferred by the calibration when identified);
+    ``gyr_norms``: the upper and forearm rates' norms per sample, when at hand.
     """
     height = DEFAULT_HEIGHT_M if height_m is None else height_m
     if online:
         notes.append("online: default Myo mounting assumed (pass --calibration for calibrated angles)")
         return Calibration(side=side).with_lengths(height_m=height)
-    cal = auto_calibration(rec, q_u, q_f, side=side, height_m=height, axes=axes)
+    cal = auto_calibration(rec, q_u, q_f, side=side, height_m=height, axes=axes, gyr_norms=gyr_norms)
     if not cal.quality.get("flexion_excited", False):
         notes.append("the motion did not excite the elbow's flexion axis: default band twist assumed")
     return cal
