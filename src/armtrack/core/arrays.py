@@ -49,11 +49,20 @@ def row_norm(v: ArrayLike) -> FloatArray:
     """Euclidean norm of each row of ``v`` ``(N, 3)``: ``np.linalg.norm(v, axis=1)`` bit for bit.
 
     The same squares summed in the same order (``(x^2 + y^2) + z^2``, as numpy's reduction over the
-    row), written out: numpy's reduction over a length-3 axis costs about three times as much.
+    row), written out: numpy's reduction over a length-3 axis costs about three times as much. The
+    sums go straight into the output, :data:`ROW_BLOCK` rows at a time (their temporaries stay in the
+    CPU cache).
     """
     a = np.asarray(v, dtype=float)
-    x, y, z = a[:, 0], a[:, 1], a[:, 2]
-    return np.sqrt(x * x + y * y + z * z)
+    out = np.empty(len(a))
+    for b in row_blocks(len(a)):
+        x, y, z = a[b, 0], a[b, 1], a[b, 2]
+        o = out[b]
+        np.multiply(x, x, out=o)
+        o += y * y
+        o += z * z
+        np.sqrt(o, out=o)
+    return out
 
 
 def row_blocks(n: int, block: int = ROW_BLOCK) -> list[slice]:
