@@ -85,3 +85,18 @@ def test_remainder_2pi_is_numpys_bit_for_bit():
         got, ref = remainder_2pi(x), np.remainder(x, two_pi)
     assert np.array_equal(got, ref, equal_nan=True)
     assert np.array_equal(np.signbit(got), np.signbit(ref))
+
+
+def test_median_step_is_numpys_median_bit_for_bit():
+    from armtrack.core.arrays import median_step
+
+    rng = np.random.default_rng(7)
+    cases = [np.cumsum(rng.uniform(0.019, 0.021, n)) for n in (2, 3, 4, 5, 1000, 1001, 180_000)]
+    cases += [np.arange(1000) / 50.0, np.round(np.cumsum(rng.uniform(0, 1, 999)), 2)]  # ties
+    cases += [rng.normal(size=n) for n in (2, 10, 11, 5000)]  # not increasing: negative steps too
+    cases += [np.zeros(5), np.array([0.0, 1.0, np.nan, 3.0]), np.array([0.0, 0.0, 1.0, 1.0])]
+    for t in cases:
+        with np.errstate(invalid="ignore"):
+            ref = float(np.median(np.diff(t)))
+        got = median_step(t)
+        assert np.array_equal(got, ref, equal_nan=True) and np.signbit(got) == np.signbit(ref), len(t)

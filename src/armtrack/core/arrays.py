@@ -41,8 +41,24 @@ def median_step(t: ArrayLike) -> float:
 
     An O(N) pass over the whole series: the offline correction takes it once per recording and
     hands it down (``step_s`` arguments) rather than recomputing it at every stage.
+
+    ``np.median`` of the steps bit for bit: the middle order statistic (the mean of the two middle
+    ones for an even count, ``(a + b) / 2`` as ``np.mean`` computes it) of one partial sort, without
+    ``np.median``'s own partition, which also places the maximum for its nan check (here: one pass of
+    ``np.isnan``). Steps with a nan, and a zero median (whose sign numpy's partition decides), go to
+    ``np.median`` itself.
     """
-    return float(np.median(np.diff(np.asarray(t, dtype=float))))
+    d = np.diff(np.asarray(t, dtype=float))
+    n = len(d)
+    if n == 0 or np.isnan(d).any():
+        return float(np.median(d))
+    k = n // 2
+    if n % 2:
+        m = np.partition(d, k)[k]
+    else:
+        part = np.partition(d, [k - 1, k])
+        m = (part[k - 1] + part[k]) / 2
+    return float(m) if m != 0 else float(np.median(d))
 
 
 def row_norm(v: ArrayLike) -> FloatArray:
