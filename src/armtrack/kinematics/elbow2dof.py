@@ -271,11 +271,12 @@ def _grid_delta_path(t, coef, sig, inflation) -> FloatArray:
     return _path_to_samples(t, centres, grid[path[0]])
 
 
-def _twist_coefficients(q_u, q_f, gyr_u, gyr_f) -> tuple[FloatArray, FloatArray]:
+def _twist_coefficients(q_u, q_f, w_u, p) -> tuple[FloatArray, FloatArray]:
     """Gyro-residual coefficients ``[A, B, C]`` (N, 3) of the flexion axis along the upper band's y and z
-    (pronation axis the forearm band's x): twist ``alpha`` gives ``cos alpha c_y + sin alpha c_z``."""
+    (pronation axis the forearm band's x): twist ``alpha`` gives ``cos alpha c_y + sin alpha c_z``.
+    ``w_u``, ``p``: both gyroscopes in the world, ``qrotate(q_u, gyr_u)`` and ``qrotate(q_f, gyr_f)``."""
     ex, ey, ez = np.eye(3)
-    q, w_u, p = qrotate(q_f, ex), qrotate(q_u, gyr_u), qrotate(q_f, gyr_f)
+    q = qrotate(q_f, ex)
     cy = em.coefficients(qrotate(q_u, ey), q, w_u, p, 0.0)[:, 0]
     cz = em.coefficients(qrotate(q_u, ez), q, w_u, p, 0.0)[:, 0]
     return cy, cz
@@ -285,12 +286,13 @@ def _twist_grid() -> FloatArray:
     return np.linspace(0.0, np.pi, ALPHA_BINS, endpoint=False)
 
 
-def _twist_search(t, q_u, q_f, gyr_u, gyr_f, sig, inflation):
+def _twist_search(t, q_u, q_f, w_u, p, sig, inflation):
     """Global grid over the flexion axis' twist ``alpha`` and the heading per window (gyro residual).
 
-    Returns ``(alpha (rad), delta per sample, chi-square gap to twists >= 20 deg away)``.
+    ``w_u``, ``p``: both gyroscopes in the world (:func:`_twist_coefficients`). Returns ``(alpha (rad),
+    delta per sample, chi-square gap to twists >= 20 deg away)``.
     """
-    cy, cz = _twist_coefficients(q_u, q_f, gyr_u, gyr_f)
+    cy, cz = _twist_coefficients(q_u, q_f, w_u, p)
     dgrid = np.linspace(-np.pi, np.pi, DELTA_BINS, endpoint=False)
     agrid = _twist_grid()
     cd, sd = np.cos(dgrid), np.sin(dgrid)
@@ -334,12 +336,14 @@ def _refit_axis(G: FloatArray, w: FloatArray, prior: FloatArray, old: FloatArray
 def _fit(t, q_u, q_f, gyr_u, gyr_f, dt, axes: Elbow2DofAxes | None):
     """Axes (estimated when ``axes`` is None) and the smoothed heading on the given samples."""
     inflation = max(hm.CORRELATION_TIME_S / dt, 1.0)
+    # both gyroscopes in the world (the forearm's uncorrected), the same in every round
+    w_u, p = qrotate(q_u, gyr_u), qrotate(q_f, gyr_f)
     sig = em.sigmas(gyr_u, gyr_f)
     ex = np.array([1.0, 0.0, 0.0])
     moving = (row_norm(gyr_u) > MOVING_RATE_RAD_S) | (row_norm(gyr_f) > MOVING_RATE_RAD_S)
     moving_s = float(moving.sum()) * dt
     if axes is None:
-        alpha, delta, gap = _twist_search(t, q_u, q_f, gyr_u, gyr_f, sig, inflation)
+        alpha, delta, gap = _twist_search(t, q_u, q_f, w_u, p, sig, inflation)
         j1 = np.array([0.0, math.cos(alpha), math.sin(alpha)])
         j2 = ex.copy()
         c_axes = 0.0
@@ -347,7 +351,7 @@ def _fit(t, q_u, q_f, gyr_u, gyr_f, dt, axes: Elbow2DofAxes | None):
     else:
         j1, j2 = _unit(axes.flexion_upper), _unit(axes.pronation_forearm)
         c_axes, gap = float(axes.carrying_cos), axes.twist_gap
-        coef = em.coefficients(*em.world_vectors(q_u, q_f, gyr_u, gyr_f, j1, j2), c_axes)
+        coef = em.coefficients(qrotate(q_u, j1), qrotate(q_f, j2), w_u, p, c_axes)
         delta = _grid_delta_path(t, coef, sig, inflation)
         rounds = 1
     t_knots = _knots(t)
@@ -359,7 +363,6 @@ def _fit(t, q_u, q_f, gyr_u, gyr_f, dt, axes: Elbow2DofAxes | None):
         if axes is None:
             hq = heading_quat(delta)
             q_fc = qmult(hq, q_f)
-            w_u = qrotate(q_u, gyr_u)
             p_c = qrotate(q_fc, gyr_f)
             w = wts / (sig[:, 0] ** 2 * inflation)
             G1 = em.gyro_design_j1(q_u, w_u, qrotate(q_fc, j2), p_c)
@@ -369,10 +372,10 @@ def _fit(t, q_u, q_f, gyr_u, gyr_f, dt, axes: Elbow2DofAxes | None):
             j2 = _refit_axis(G2, w, lam * (np.eye(3) - np.outer(ex, ex)), j2)
             v = np.sum(a1 * qrotate(q_fc, j2), axis=1)
             c_axes = float(_weighted_median(v, wts))
-        coef = em.coefficients(*em.world_vectors(q_u, q_f, gyr_u, gyr_f, j1, j2), c_axes)
+        coef = em.coefficients(qrotate(q_u, j1), qrotate(q_f, j2), w_u, p, c_axes)
         knots, delta, wts = em.smooth_heading(t, coef, sig, knots, KNOT_S, inflation, rest=rest)
     r, _ = em.evaluate(coef, delta)
-    rel = row_norm(qrotate(qmult(heading_quat(delta), q_f), gyr_f) - qrotate(q_u, gyr_u))
+    rel = row_norm(qrotate(qmult(heading_quat(delta), q_f), gyr_f) - w_u)
     if moving.sum() >= 2:
         rms_rel = max(float(np.sqrt(np.mean(rel[moving] ** 2))), 1e-9)
         quality = float(np.clip(1 - np.sqrt(np.mean(r[moving, 0] ** 2)) / rms_rel, 0, 1))
@@ -452,7 +455,7 @@ def _window_forms(sub: DecimatedSamples):
     dt = median_step(t)
     scale = 1.0 / math.sqrt(max(hm.CORRELATION_TIME_S / dt, 1.0))
     inv = scale / em.sigmas(gyr_u, gyr_f)[:, 0:1]
-    cy, cz = _twist_coefficients(q_u, q_f, gyr_u, gyr_f)
+    cy, cz = _twist_coefficients(q_u, q_f, qrotate(q_u, gyr_u), qrotate(q_f, gyr_f))
     cy, cz = cy * inv, cz * inv
     _, bounds = _windows(t)
     win = bounds[:-1]

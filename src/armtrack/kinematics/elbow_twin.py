@@ -113,9 +113,10 @@ def hypothesis_costs(
     w_u, w_f, d = gyr_u[sel], gyr_f[sel], delta[sel]
     sig = em.sigmas(w_u, w_f)
     k2 = hm.HUBER_K**2
+    vectors = em.world_vectors(q_u[sel], q_f[sel], w_u, w_f, j1, j2)  # the same for both hypotheses
 
     def gyro(dd: FloatArray, cc: float) -> float:
-        coef = em.coefficients(*em.world_vectors(q_u[sel], q_f[sel], w_u, w_f, j1, j2), cc)
+        coef = em.coefficients(*vectors, cc)
         r, _ = em.evaluate(coef, dd)
         return float(np.minimum((r / sig) ** 2, k2).sum())
 
