@@ -100,3 +100,26 @@ def test_median_step_is_numpys_median_bit_for_bit():
             ref = float(np.median(np.diff(t)))
         got = median_step(t)
         assert np.array_equal(got, ref, equal_nan=True) and np.signbit(got) == np.signbit(ref), len(t)
+
+
+@pytest.mark.parametrize("step", [1.0, 3.0, 5.0, 60.0])
+def test_floor_quotient_is_numpys_floor_divide_bit_for_bit(step):
+    from armtrack.core.arrays import floor_quotient
+
+    rng = np.random.default_rng(int(step))
+    k = np.arange(-800, 800) * step  # exact multiples and their neighbours: where x / step rounds
+    x = np.concatenate(
+        [
+            k,
+            np.nextafter(k, np.inf),
+            np.nextafter(k, -np.inf),
+            np.nextafter(np.nextafter(k, -np.inf), -np.inf),
+            rng.uniform(-4000.0, 4000.0, 100_000),
+            np.cumsum(rng.uniform(0.019, 0.021, 50_000)),
+            [0.0, -0.0, 1e-300, -1e-300, 5e-324, -5e-324],
+        ]
+    )
+    got, ref = floor_quotient(x, step), np.floor_divide(x, step)
+    assert np.array_equal(got, ref) and np.array_equal(np.signbit(got), np.signbit(ref))
+    with pytest.raises(ValueError):
+        floor_quotient(x, 0.1)

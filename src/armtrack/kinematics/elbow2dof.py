@@ -58,7 +58,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from armtrack.core.arrays import check_series as _check
-from armtrack.core.arrays import map_rows, median_step, row_norm
+from armtrack.core.arrays import floor_quotient, map_rows, median_step, row_norm
 from armtrack.core.quat import heading_quat, qconj, qmult, qrotate, turn_heading
 from armtrack.estimation.vqf_estimator import offline_orientation
 from armtrack.kinematics import elbow2dof_model as em
@@ -214,7 +214,7 @@ def _windows(t: FloatArray) -> tuple[FloatArray, NDArray[np.intp]]:
 
     Samples ``bounds[k]:bounds[k + 1]`` fall in window ``k``; windows may be unevenly spaced (gaps).
     """
-    w = ((t - t[0]) // WINDOW_S).astype(np.intp)
+    w = floor_quotient(t - t[0], WINDOW_S).astype(np.intp)  # (t - t[0]) // WINDOW_S
     bounds = np.concatenate([[0], np.flatnonzero(np.diff(w)) + 1, [len(t)]])
     return t[0] + WINDOW_S * (w[bounds[:-1]] + 0.5), bounds
 
