@@ -179,8 +179,9 @@ def correct_heading_elbow_or_hinge(
     )
     r_hinge = unexplained_rate_rms(q_u, hinge.q_world_from_forearm, w_u, w_f, ha.j_upper, None)
     figures = f"unexplained relative rate: hinge {r_hinge:.3f}, 2-DoF {r_elbow:.3f} rad/s rms"
-    if (parallel and ha.excited) or r_hinge**2 <= HINGE_RATIO * r_elbow**2:
-        if parallel and ha.excited:
+    hinge_by_axes = parallel and ha.excited  # the 2-DoF axes are a hinge's (PARALLEL_AXES_COS)
+    if hinge_by_axes or r_hinge**2 <= HINGE_RATIO * r_elbow**2:
+        if hinge_by_axes:
             gap_deg = math.degrees(math.acos(min(1.0, abs(elbow.axes.carrying_cos))))
             why = f"the 2-DoF fit's axes are {gap_deg:.0f} deg from parallel, a hinge; {figures}"
         else:
