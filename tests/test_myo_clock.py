@@ -105,9 +105,12 @@ def test_bursts_removed(ci, drift, seed) -> None:
 
 @settings(max_examples=30, deadline=None)
 @given(st.floats(0.999, 1.001), st.floats(0.0, 0.001), st.integers(0, 10_000), st.floats(0.0, 0.1))
+@example(1.0, 0.0, 89, 0.09375)
 def test_losses_in_smooth_stream(drift, jitter, seed, loss_rate) -> None:
     """Random losses (0-10 %, single and in runs) with mean jitter up to 1 ms: lost counts add up to the
-    index advance, the index ends within 2 of the truth and > 30 % of stamps are within 3 ms (median 95 %)."""
+    index advance, the index ends within 2 of the truth and > 30 % of stamps are within 3 ms (median 95 %).
+    The example (found by hypothesis): packets after a hidden loss retired with their latency ~T when a
+    later loss was declared at once; the spread stuck at 20 ms and the index ended 3 off."""
     period = 0.02 * drift
     rng = np.random.default_rng(seed + 1)
     lost = np.nonzero(rng.random(1500) < loss_rate)[0]
