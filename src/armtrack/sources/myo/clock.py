@@ -200,7 +200,7 @@ class DeviceClock:
                 # window, or their latency (~T) enters the histogram, inflates the spread and hides the
                 # next losses (found by hypothesis: 9 % losses, no jitter, spread stuck at 20 ms, index
                 # 3 off at the end); the indices already given out keep theirs
-                self._renumber_late_run(min(lost, self._late_run_periods()))
+                self._renumber_late_run(lost)
             if d < 0.0:
                 if d < -0.5 * T and self._recent_loss():
                     self._renumber_before(self._last_loss_n, round(-d / T))  # type: ignore[arg-type]
@@ -271,38 +271,24 @@ class DeviceClock:
             self._blk_min_o -= k * self._T
         self._last_loss_n = None
 
-    def _late_run(self) -> int:
-        """How many of the newest packets in the window sit at least ``late_loss_fraction * T`` above
-        the line (the packets after a loss that was not declared)."""
+    def _renumber_late_run(self, max_k: int) -> None:
+        """Raise the indices of the newest run of window packets that sit at least ``late_loss_fraction
+        * T`` above the line (the packets after a loss that was not declared) by the whole periods of
+        their smallest lead, at most ``max_k`` (window only; emitted indices keep theirs)."""
         b, T, lim = self._b, self._T, self.late_loss_fraction * self._T
-        count = 0
-        for pn, pa in reversed(self._window):
-            if pa - (b + pn * T) < lim:
-                break
-            count += 1
-        return count
-
-    def _late_run_periods(self) -> int:
-        """Whole periods (>= 0) by which the newest late run sits above the line (its smallest lead)."""
-        m = self._late_run()
-        if m == 0:
-            return 0
-        b, T = self._b, self._T
-        pending = list(self._window)[-m:]
-        return max(1, round(min(pa - (b + pn * T) for pn, pa in pending) / T))
-
-    def _renumber_late_run(self, k: int) -> None:
-        """Raise the indices of the newest late run (:meth:`_late_run`) by ``k`` (window only)."""
-        m = self._late_run() if k > 0 else 0
-        if m == 0:
-            return
         pending = list(self._window)
-        first = len(pending) - m
+        first = len(pending)
+        while first > 0 and pending[first - 1][1] - (b + pending[first - 1][0] * T) >= lim:
+            first -= 1
+        if first == len(pending):
+            return
+        lead = min(pa - (b + pn * T) for pn, pa in pending[first:])
+        k = min(max_k, max(1, round(lead / T)))
         n_first = pending[first][0]
         self._window = deque((pn + k, pa) if i >= first else (pn, pa) for i, (pn, pa) in enumerate(pending))
         if self._blk_min_n >= n_first:
             self._blk_min_n += k
-            self._blk_min_o -= k * self._T
+            self._blk_min_o -= k * T
 
     def _retire(self, n: int, a: float) -> None:
         """A packet leaves the check window: its index is final; record its relative latency."""
