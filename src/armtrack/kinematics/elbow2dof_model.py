@@ -77,6 +77,15 @@ def sigmas(gyr_u: FloatArray, gyr_f: FloatArray) -> FloatArray:
     return s
 
 
+def relative_rate(
+    q_u: FloatArray, q_f: FloatArray, w_u: FloatArray, w_f: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """``q_upper_from_forearm`` (N, 4) and the relative angular velocity ``w_rel = R(q_upper_from_forearm)
+    w_f - w_u`` (N, 3, rad/s, upper frame) of ``q_world_from_*`` and each sensor's rates."""
+    q_uf = qmult(qconj(q_u), q_f)
+    return q_uf, qrotate(q_uf, w_f) - w_u
+
+
 def plane_residual2(
     q_u: FloatArray, q_f: FloatArray, w_u: FloatArray, w_f: FloatArray, j1: ArrayLike, j2: ArrayLike
 ) -> tuple[FloatArray, NDArray[np.bool_]]:
@@ -87,8 +96,7 @@ def plane_residual2(
     by the 2-DoF model; ``q_u``, ``q_f`` (N, 4) ``q_world_from_*`` (the forearm heading-corrected),
     ``w_*`` (N, 3) rad/s in each sensor frame. Moving samples: :func:`armtrack.kinematics.axis.moving_mask`.
     """
-    q_uf = qmult(qconj(q_u), q_f)
-    w_rel = qrotate(q_uf, w_f) - w_u
+    q_uf, w_rel = relative_rate(q_u, q_f, w_u, w_f)
     a1 = np.asarray(j1, dtype=float)
     a1 = a1 / np.linalg.norm(a1)
     n = np.cross(a1, qrotate(q_uf, np.asarray(j2, dtype=float)))
@@ -121,8 +129,7 @@ def normalised_axis_rates(
     without moving samples, or where the axes are parallel (within ~0.06 deg: the split is undefined;
     axes a few degrees apart give finite rates, their noise amplified by ``1 / sin`` of that angle).
     """
-    q_uf = qmult(qconj(q_u), q_f)
-    w_rel = qrotate(q_uf, w_f) - w_u
+    q_uf, w_rel = relative_rate(q_u, q_f, w_u, w_f)
     a1 = np.asarray(j1, dtype=float)
     a1 = a1 / np.linalg.norm(a1)
     a2 = qrotate(q_uf, np.asarray(j2, dtype=float) / np.linalg.norm(j2))
@@ -133,9 +140,8 @@ def normalised_axis_rates(
     moving = moving_mask(w_u, w_f) & (det > 1e-6)
     if not moving.any():
         return np.full(2, np.nan)
-    rates = np.stack(
-        [(b1 - c * b2) / np.where(moving, det, 1.0), (b2 - c * b1) / np.where(moving, det, 1.0)], 1
-    )
+    det_ok = np.where(moving, det, 1.0)
+    rates = np.stack([(b1 - c * b2) / det_ok, (b2 - c * b1) / det_ok], 1)
     sig = sigmas(w_u, w_f)[:, 0]
     return np.mean((rates[moving] / sig[moving, None]) ** 2, axis=0)
 

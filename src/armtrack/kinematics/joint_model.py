@@ -72,7 +72,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from armtrack.core.arrays import median_step
-from armtrack.core.quat import qconj, qconj_mult, qmult, qrotate, turn_heading
+from armtrack.core.quat import qconj_mult, qrotate, turn_heading
 from armtrack.kinematics import elbow2dof_model as em
 from armtrack.kinematics import heading_model as hm
 from armtrack.kinematics.axis import HingeAxes, moving_mask
@@ -99,6 +99,13 @@ HINGE_RATIO = 2.0
 #: constraint ``a1 . Rz(delta) a2 = c`` tells the heading only through ``sin`` of the angle between
 #: the axes, nearly nothing; the hinge correction is the model of that motion.
 PARALLEL_AXES_COS = math.cos(math.radians(45.0))
+
+
+def axes_parallel(axes: Elbow2DofAxes) -> bool:
+    """Whether a 2-DoF fit's two axes are closer to parallel than perpendicular
+    (:data:`PARALLEL_AXES_COS`): a hinge written with two axes."""
+    return abs(axes.carrying_cos) > PARALLEL_AXES_COS
+
 
 #: Where identified 2-DoF axes explained the motion and only the pronation axis never turned, the
 #: hinge heading correction is taken only within this of the 2-DoF heading (mean difference, rad):
@@ -161,7 +168,7 @@ def correct_heading_elbow_or_hinge(
         None if acc_upper is None or acc_forearm is None else (np.asarray(acc_upper), np.asarray(acc_forearm))
     )
     hinge: HeadingCorrection | None = None
-    parallel = abs(elbow.axes.carrying_cos) > PARALLEL_AXES_COS
+    parallel = axes_parallel(elbow.axes)
     explained = False
     if elbow.axes.excited and not parallel:
         found = _hinge_on_check_minute(tt, q_u, q_f, w_u, w_f, acc, elbow, step_s)
@@ -281,8 +288,7 @@ def _model_residual2(q_u, q_f, w_u, w_f, j1, j2) -> tuple[FloatArray, NDArray[np
     moving mask (see :func:`unexplained_rate_rms`)."""
     if j2 is not None:
         return em.plane_residual2(q_u, q_f, w_u, w_f, j1, j2)
-    q_uf = qmult(qconj(q_u), q_f)
-    w_rel = qrotate(q_uf, w_f) - w_u
+    _, w_rel = em.relative_rate(q_u, q_f, w_u, w_f)
     a1 = np.asarray(j1, dtype=float)
     a1 = a1 / np.linalg.norm(a1)
     e = w_rel - np.outer(w_rel @ a1, a1)
@@ -509,8 +515,8 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
             q_u, turn_heading(q_f, d_e), w_u, w_f, ea.flexion_upper, ea.pronation_forearm
         )
         r_hinge = unexplained_rate_rms(q_u, turn_heading(q_f, d_h), w_u, w_f, ha.j_upper, None)
-        if abs(ea.carrying_cos) > PARALLEL_AXES_COS and ha.excited:
-            self._choice = "hinge"  # the 2-DoF axes are a hinge's (PARALLEL_AXES_COS), as offline
+        if axes_parallel(ea) and ha.excited:
+            self._choice = "hinge"  # the 2-DoF axes are a hinge's, as offline
         elif math.isfinite(r_elbow) and math.isfinite(r_hinge):
             self._choice = "hinge" if r_hinge**2 <= HINGE_RATIO * r_elbow**2 else "elbow"
         return True

@@ -264,12 +264,19 @@ class DeviceClock:
 
     def _renumber_window(self, k: int) -> None:
         """A hidden loss of ``k`` packets before the whole window: raise the window's indices by ``k``."""
-        n_first = self._window[0][0]
-        self._window = deque((pn + k, pa) for pn, pa in self._window)
+        self._raise_window_from(0, k)
+        self._last_loss_n = None
+
+    def _raise_window_from(self, first: int, k: int) -> None:
+        """Raise the indices of the window's packets from position ``first`` on by ``k`` (and the
+        block's earliest point with them when it is one of those packets)."""
+        n_first = self._window[first][0]
+        self._window = deque(
+            (pn + k, pa) if i >= first else (pn, pa) for i, (pn, pa) in enumerate(self._window)
+        )
         if self._blk_min_n >= n_first:
             self._blk_min_n += k
             self._blk_min_o -= k * self._T
-        self._last_loss_n = None
 
     def _renumber_late_run(self, max_k: int) -> None:
         """Raise the indices of the newest run of window packets that sit at least ``late_loss_fraction
@@ -283,12 +290,7 @@ class DeviceClock:
         if first == len(pending):
             return
         lead = min(pa - (b + pn * T) for pn, pa in pending[first:])
-        k = min(max_k, max(1, round(lead / T)))
-        n_first = pending[first][0]
-        self._window = deque((pn + k, pa) if i >= first else (pn, pa) for i, (pn, pa) in enumerate(pending))
-        if self._blk_min_n >= n_first:
-            self._blk_min_n += k
-            self._blk_min_o -= k * T
+        self._raise_window_from(first, min(max_k, max(1, round(lead / T))))
 
     def _retire(self, n: int, a: float) -> None:
         """A packet leaves the check window: its index is final; record its relative latency."""
