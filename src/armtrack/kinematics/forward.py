@@ -109,9 +109,7 @@ def arm_kinematics(
         return (q_rel, *_joint_positions(q_wh, q_wf, lu, lf), *exact_angles(q_rh, q_wh, q_wf, q_rel))
 
     q_rel, elbow, wrist, *exact = map_rows(per_sample, qu, qf)
-    if cal.side == "left":
-        flip = np.array([1.0, -1.0, 1.0])
-        elbow, wrist = elbow * flip, wrist * flip
+    elbow, wrist = _real_side(elbow, wrist, cal)
     return ArmKinematics(q_rel, joint_angles_from_exact(tuple(exact), False), elbow, wrist)
 
 
@@ -132,8 +130,13 @@ def positions_from_segments(
 ) -> tuple[FloatArray, FloatArray]:
     """:func:`arm_positions` from the output of :func:`segment_orientations` (computed once)."""
     _, q_wh, q_wf = segments
-    elbow, wrist = forward_kinematics(q_wh, q_wf, cal.upper_arm_length_m, cal.forearm_length_m)
+    return _real_side(*forward_kinematics(q_wh, q_wf, cal.upper_arm_length_m, cal.forearm_length_m), cal)
+
+
+def _real_side(elbow: FloatArray, wrist: FloatArray, cal: Calibration) -> tuple[FloatArray, FloatArray]:
+    """Positions of the mirrored (right-handed) kinematics back on the real arm: for a left arm
+    world ``y`` negated, else as they are."""
     if cal.side == "left":
         flip = np.array([1.0, -1.0, 1.0])
-        elbow, wrist = elbow * flip, wrist * flip
+        return elbow * flip, wrist * flip
     return elbow, wrist
