@@ -124,7 +124,11 @@ class SensorModel:
     def slip_rad(self, t_s: ArrayLike) -> FloatArray:
         """The slip angle (rad) about the band's x at instants ``t_s`` (minimum-jerk, then held)."""
         s = np.clip((np.asarray(t_s, dtype=float) - self.slip_at_s) / self.slip_s, 0.0, 1.0)
-        return np.deg2rad(self.slip_deg) * s**3 * (10.0 - 15.0 * s + 6.0 * s * s)
+        # p(s) = 10 s^3 - 15 s^4 + 6 s^5, evaluated as 1 - p(1 - s) past the middle: near s = 1 the
+        # direct form rounds above 1 before it ends there (not monotone by 1e-15)
+        lo = np.minimum(s, 1.0 - s)
+        p_lo = lo**3 * (10.0 - 15.0 * lo + 6.0 * lo * lo)
+        return np.deg2rad(self.slip_deg) * np.where(s <= 0.5, p_lo, 1.0 - p_lo)
 
     @classmethod
     def ideal(cls) -> SensorModel:
