@@ -108,6 +108,49 @@ def test_a_tie_keeps_the_fit():
     assert not TwinCosts(10.0, 10.0, 250.0, float("nan")).twin_wins
 
 
+def test_outside_the_gyroscope_regime_the_accelerations_decide():
+    """Where the gyroscope costs cannot decide alone they are not counted: they are taken at the
+    parameters fitted for "keep" and favour it whichever is right. Costs from simulated report motion,
+    online re-fits (gyro keep / twin, acc keep / twin)."""
+    # the twin was right: the gyroscopes favoured the fit by 34, the accelerations the twin 5.4x
+    # (summed as before: keep 61.7, twin 57.9, no flip)
+    assert TwinCosts(15.3, 49.3, 46.4, 8.6).twin_wins
+    # the twin was wrong: the joint-centre fit had 2.7 s of fast motion, both costs high, ratio 1.65
+    # (summed as before: a flip by 11.1)
+    assert not TwinCosts(4.3, 12.8, 49.7, 30.1).twin_wins
+    # a decision by the gyroscopes alone (outside planar motion) is theirs, either way round
+    assert TwinCosts(300.0, 10.0, 0.0, 0.0, by_gyro=True).twin_wins
+    assert not TwinCosts(10.0, 300.0, 0.0, 0.0, by_gyro=True).twin_wins
+    assert TwinCosts(10.0, 300.0, 0.0, 0.0, by_gyro=True).keep_wins
+
+
+@given(st.floats(0.0, 1e4), st.floats(0.0, 1e4), st.floats(0.0, 1e4), st.floats(0.0, 1e4), st.booleans())
+def test_the_test_never_decides_both_ways(gk, gt, ak, at, by_gyro):
+    costs = TwinCosts(gk, gt, ak, at, by_gyro)
+    assert not (costs.twin_wins and costs.keep_wins)
+    assert costs.keep_wins == TwinCosts(gt, gk, at, ak, by_gyro).twin_wins
+
+
+@pytest.mark.parametrize("seed", [6, 23, 27, 38])
+def test_online_a_refit_without_a_verdict_stays_on_the_running_side(seed):
+    """Simulated report motion: re-fits that land half a turn from the running heading, where the
+    joint-centre test cannot tell (ratio below ACC_REVERSAL_RATIO), keep the running side; and the
+    gyroscope costs no longer outvote the accelerations. Before: 63-95 deg of relative-orientation
+    error over these recordings (the twin for 20-45 s of each); now 4-7."""
+    rec, truth = simulate("report_planar", 60.0, seed=seed)
+    for sensor in rec.sensors.values():
+        sensor.quat_wxyz = None
+    quats, _ = _orientations(rec, "default", True, "vqf")
+    su, sf = rec.sensors["upper"], rec.sensors["forearm"]
+    q_u, q_f = quats["upper"], quats["forearm"]
+    q_true_rel = qmult(qconj(truth.q_world_from_upper_sensor), truth.q_world_from_forearm_sensor)
+    q_c = OnlineElbowHeadingCorrector(rec.dt_s).process(
+        q_u, q_f, su.gyr_rad_s, sf.gyr_rad_s, su.acc_m_s2, sf.acc_m_s2, t=rec.t
+    )
+    e = qmult(qconj(q_true_rel), qmult(qconj(q_u), q_c))
+    assert np.degrees(np.mean(2 * np.arccos(np.clip(np.abs(e[:, 0]), 0, 1)))) < 10.0
+
+
 def test_online_the_report_motion_stays_the_right_way_round():
     """Causal: each re-fit of the online filter is checked against its twin on the buffered past,
     with the inclinations of VQF's offline variant over that buffer. Without accelerometers this

@@ -953,9 +953,14 @@ class OnlineElbowHeadingCorrector(OnlineStage):
 
     def _resolve_twin(self, t, cols, acc, delta, axes):
         """A re-fit or its mirror twin (:mod:`armtrack.kinematics.elbow_twin`), decided causally by the
-        joint-centre test on the buffer (:func:`_twin_costs_causal`); kept as fitted while the buffer
-        has too little fast motion for it."""
-        if _twin_costs_causal(t, *cols, acc, delta, axes).twin_wins:
+        joint-centre test on the buffer (:func:`_twin_costs_causal`). Where the test does not decide,
+        the side the running filter is on is kept: a re-fit that lands half a turn from the running
+        heading has only the search's weak heading prior for that side, while the running heading
+        carries the earlier re-fits' decisions and the filter's tracking since. Before the first
+        correction (no running heading) an undecided re-fit is kept as fitted."""
+        costs = _twin_costs_causal(t, *cols, acc, delta, axes)
+        flipped = self.initialized and abs(float(hm.wrap(float(delta[-1]) - self.delta_rad))) > 0.5 * np.pi
+        if costs.twin_wins or (flipped and not costs.keep_wins):
             return _mirror(delta, axes)
         return delta, axes
 

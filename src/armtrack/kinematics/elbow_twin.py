@@ -18,11 +18,17 @@ specific force, seen from each sensor and turned into the world (``b = R (a + Ga
 :mod:`armtrack.kinematics.joint_centre`, positions from the heading-free magnitude fit), must agree
 after the heading correction. Only the horizontal part depends on ``delta``, and in a planar swing
 the elbow accelerates horizontally in the plane, which the twin reverses. :func:`hypothesis_costs`
-compares the two hypotheses' total robust cost, gyroscope residuals (the smoother's noise model) plus
+computes the two hypotheses' robust costs, gyroscope residuals (the smoother's noise model) and
 joint-centre residuals (:data:`armtrack.kinematics.heading_model.JOINT_ACC_NOISE_M_S2`), on the same
-moving samples. Outside planar motion the gyroscope cost of the twin is far the larger and the test
-keeps the estimate; in planar motion the accelerations decide (simulated report motion: the right
-hypothesis 2-5x cheaper on every seed).
+moving samples. Outside planar motion the gyroscope cost of the twin is far the larger and the
+gyroscopes decide alone (:attr:`TwinCosts.by_gyro`). Otherwise the accelerations decide, and the
+gyroscope costs are not counted: they are evaluated at the parameters the fit optimised for "keep",
+and their residual from axis errors grows with the relative rate, which the twin changes from
+``|w_f - w_u|`` to ``|w_f + w_u|``; so they favour whichever hypothesis was fitted, not the right one
+(simulated report motion, 142 online re-fits: where the twin was right, 19 times, the gyroscope
+costs favoured it once and the accelerations every time). The twin is taken when its joint-centre
+cost is lower by :data:`MIN_GAP` and at most :data:`ACC_REVERSAL_RATIO` of the kept one's: the
+reversed horizontal acceleration must stand out of the residual.
 """
 
 from __future__ import annotations
@@ -49,6 +55,14 @@ MIN_MOVING = 10
 #: a 3-sigma preference, as the twist search's gap ``elbow2dof.MIN_ALPHA_GAP``); a tie (both explaining
 #: the accelerations equally badly: IMUs not on the joint the model assumes) keeps the fit.
 MIN_GAP = 9.0
+#: ... and, decided by the accelerations, only when the kept hypothesis's joint-centre cost is at
+#: least this times the twin's. The wrong hypothesis's residual is the right one's plus the reversed
+#: horizontal joint-centre acceleration, twice that acceleration ``s``: expected costs ``N`` and
+#: ``N + 4 s^2``, and a ratio of 2 is ``|2 s|`` as large as the residual itself (signal to noise 1).
+#: Below it a wrong joint-centre fit (few fast samples) moves both costs as much as the hypothesis
+#: does (simulated report motion online: a flip at costs 49.7 / 30.1 from 2.7 s of fast motion was
+#: wrong; the right flips came at ratios 3.4-7.4).
+ACC_REVERSAL_RATIO = 2.0
 
 
 @dataclass(frozen=True)
@@ -56,13 +70,15 @@ class TwinCosts:
     """Robust costs (sums of Huber-capped squared normalised residuals) of ``(delta, c)`` ("keep") and
     of its twin ``(delta + pi, -c)``: the 2-DoF gyroscope residuals and the joint-centre residuals.
     A part is nan when it could not be computed (too little motion, no joint-centre fit); the
-    joint-centre parts are 0 when the gyroscope parts differ by more than they could (outside planar
-    motion: the twin's gyroscope cost alone is far larger)."""
+    joint-centre parts are 0 and ``by_gyro`` is true when the gyroscope parts differ by more than
+    the accelerations could change (outside planar motion: the twin's gyroscope cost alone is far
+    larger)."""
 
     gyro_keep: float
     gyro_twin: float
     acc_keep: float
     acc_twin: float
+    by_gyro: bool = False
 
     @property
     def decided(self) -> bool:
@@ -71,8 +87,21 @@ class TwinCosts:
 
     @property
     def twin_wins(self) -> bool:
-        """Whether the test decided for the twin, by at least :data:`MIN_GAP`."""
-        return self.decided and self.twin <= self.keep - MIN_GAP
+        """Whether the test decided for the twin: by the gyroscope costs alone where they are decisive
+        (:attr:`by_gyro`), else by the joint-centre costs (module docstring), by at least
+        :data:`MIN_GAP` either way."""
+        if not self.decided:
+            return False
+        if self.by_gyro:
+            return self.gyro_twin <= self.gyro_keep - MIN_GAP
+        reversal = self.acc_keep >= ACC_REVERSAL_RATIO * self.acc_twin
+        return reversal and self.acc_twin <= self.acc_keep - MIN_GAP
+
+    @property
+    def keep_wins(self) -> bool:
+        """The same test the other way round: whether it decided against the twin (for "keep")
+        with the same margins."""
+        return TwinCosts(self.gyro_twin, self.gyro_keep, self.acc_twin, self.acc_keep, self.by_gyro).twin_wins
 
     @property
     def keep(self) -> float:
@@ -123,7 +152,7 @@ def hypothesis_costs(
     g_keep, g_twin = gyro(d, c), gyro(d + np.pi, -c)
     if abs(g_twin - g_keep) > k2 * len(sel):
         # each sample's joint-centre cost is capped at k2: the accelerations cannot change the verdict
-        return TwinCosts(g_keep, g_twin, 0.0, 0.0)
+        return TwinCosts(g_keep, g_twin, 0.0, 0.0, by_gyro=True)
     jc = estimate_joint_centre(acc_u, gyr_u, acc_f, gyr_f, median_step(t), candidates=cand)
     if not np.isfinite(jc.residual_rms_m_s2):
         return TwinCosts(g_keep, g_twin, nan, nan)

@@ -353,7 +353,11 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
     moves as a hinge, and where the 2-DoF filter's Myo-mounting priors do not hold, the hinge wins.
     Where the 2-DoF filter's axes are parallel (:data:`PARALLEL_AXES_COS`) the choice is the hinge,
     as offline (a synthetic hinge whose axis satisfies both band priors: 5.7 -> 1.4 deg over 10-60 s,
-    one switch instead of five).
+    one switch instead of five). Where the 2-DoF filter's latest re-fit explains its motion within its
+    noise model (:attr:`OnlineElbowHeadingCorrector.fit_residual` <= 1), the hinge is taken only while
+    its heading is within :data:`HEADING_AGREE_RAD` of the 2-DoF filter's, the offline rule: in planar
+    motion the hinge explains the motion as well, and its horizontal axis also fits the heading half a
+    turn away (simulated report motion, 40 seeds: the mirror on 1, 71 deg elbow-angle error -> 2.4).
 
     Online, unlike offline, the comparison is made even when the 2-DoF axes are identified: the
     first fits of a short history can be confident and wrong (a real hinge with foam-mounted IMUs:
@@ -518,5 +522,12 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
         if axes_parallel(ea) and ha.excited:
             self._choice = "hinge"  # the 2-DoF axes are a hinge's, as offline
         elif math.isfinite(r_elbow) and math.isfinite(r_hinge):
-            self._choice = "hinge" if r_hinge**2 <= HINGE_RATIO * r_elbow**2 else "elbow"
+            hinge = r_hinge**2 <= HINGE_RATIO * r_elbow**2
+            if hinge and self.elbow.fit_residual <= 1.0:
+                # a 2-DoF fit that explains its motion: the hinge refines its heading and does not
+                # overturn it (a horizontal hinge axis also fits the heading half a turn away); the
+                # headings now, as each filter's re-fit (which re-makes this choice) may have flipped it
+                gap = float(hm.wrap(self.hinge.delta_rad - self.elbow.delta_rad))
+                hinge = abs(gap) <= HEADING_AGREE_RAD
+            self._choice = "hinge" if hinge else "elbow"
         return True
