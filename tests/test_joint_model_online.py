@@ -223,8 +223,9 @@ def test_the_online_choice_takes_the_hinge_when_the_2dof_axes_are_parallel():
 def test_the_hinge_does_not_overturn_a_2dof_heading_that_explains_the_motion():
     """Simulated report motion (planar, no pronation): the hinge explains it as well as the 2-DoF
     model, and its horizontal axis also fits the heading half a turn away, which its sign test took
-    here. The choice takes the hinge only while its heading is within HEADING_AGREE_RAD of the 2-DoF
-    filter's, as offline (before: the mirror for 43 of 60 s, elbow angle 71 deg off; now 2.4)."""
+    here. The choice does not take the hinge while its heading is on the far side of the 2-DoF
+    filter's (ONLINE_MIRROR_GAP_RAD), as offline (before: the mirror for 43 of 60 s, elbow angle 71
+    deg off; now 2.4)."""
     rec, truth = simulate("report_planar", 60.0, seed=18)
     for sensor in rec.sensors.values():
         sensor.quat_wxyz = None

@@ -336,6 +336,12 @@ CHECK_RATE_HZ = 12.5
 CHOICE_WINDOW_S = 60.0
 CHOICE_RATE_HZ = 25.0
 CHOICE_EVERY_S = 5.0
+#: Online, a hinge heading further than this from that of a 2-DoF filter whose fit explains its motion
+#: is on the mirror's side (nearer the 2-DoF heading half a turn away) and is not taken. Online the
+#: two headings are compared as they are now, and the 2-DoF filter can drift tens of degrees between
+#: re-fits, where the hinge is the better heading (simulated arm_raise: 43 deg apart, the hinge right):
+#: so the test is the side, not offline's :data:`HEADING_AGREE_RAD` on the whole recording's mean.
+ONLINE_MIRROR_GAP_RAD = 0.5 * math.pi
 
 
 class OnlineElbowOrHingeCorrector(OnlineStage):
@@ -354,10 +360,11 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
     Where the 2-DoF filter's axes are parallel (:data:`PARALLEL_AXES_COS`) the choice is the hinge,
     as offline (a synthetic hinge whose axis satisfies both band priors: 5.7 -> 1.4 deg over 10-60 s,
     one switch instead of five). Where the 2-DoF filter's latest re-fit explains its motion within its
-    noise model (:attr:`OnlineElbowHeadingCorrector.fit_residual` <= 1), the hinge is taken only while
-    its heading is within :data:`HEADING_AGREE_RAD` of the 2-DoF filter's, the offline rule: in planar
-    motion the hinge explains the motion as well, and its horizontal axis also fits the heading half a
-    turn away (simulated report motion, 40 seeds: the mirror on 1, 71 deg elbow-angle error -> 2.4).
+    noise model (:attr:`OnlineElbowHeadingCorrector.fit_residual` <= 1), the hinge is not taken while
+    its heading is on the far side of the 2-DoF filter's (:data:`ONLINE_MIRROR_GAP_RAD`), as offline
+    (:data:`HEADING_AGREE_RAD`): in planar motion the hinge explains the motion as well, and its
+    horizontal axis also fits the heading half a turn away (simulated report motion, 40 seeds: the
+    mirror on 1, 71 deg elbow-angle error -> 2.4).
 
     Online, unlike offline, the comparison is made even when the 2-DoF axes are identified: the
     first fits of a short history can be confident and wrong (a real hinge with foam-mounted IMUs:
@@ -524,10 +531,10 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
         elif math.isfinite(r_elbow) and math.isfinite(r_hinge):
             hinge = r_hinge**2 <= HINGE_RATIO * r_elbow**2
             if hinge and self.elbow.fit_residual <= 1.0:
-                # a 2-DoF fit that explains its motion: the hinge refines its heading and does not
-                # overturn it (a horizontal hinge axis also fits the heading half a turn away); the
-                # headings now, as each filter's re-fit (which re-makes this choice) may have flipped it
+                # a 2-DoF fit that explains its motion: the hinge does not overturn its heading (a
+                # horizontal hinge axis also fits the heading half a turn away); the headings now, as
+                # each filter's re-fit (which re-makes this choice) may have flipped it
                 gap = float(hm.wrap(self.hinge.delta_rad - self.elbow.delta_rad))
-                hinge = abs(gap) <= HEADING_AGREE_RAD
+                hinge = abs(gap) <= ONLINE_MIRROR_GAP_RAD
             self._choice = "hinge" if hinge else "elbow"
         return True
