@@ -44,7 +44,9 @@ forearm) keeps the axes it has, unless they leave far more of the window's relat
 than the re-fit does (:data:`KEEP_UNEXPLAINED_RATIO`: then the data contradict them). Each fit, offline
 and online, is checked against its mirror twin (``delta + pi``, the carrying cosine negated), which
 fits the gyroscopes as well in planar motion, by the joint centre's acceleration
-(:mod:`armtrack.kinematics.elbow_twin`). Until the first estimate the output is uncorrected.
+(:mod:`armtrack.kinematics.elbow_twin`); online, a re-fit that test leaves undecided keeps the side
+the running heading is on (:meth:`OnlineElbowHeadingCorrector._resolve_twin`). Until the first
+estimate the output is uncorrected.
 """
 
 from __future__ import annotations
