@@ -128,7 +128,21 @@ def test_outside_the_gyroscope_regime_the_accelerations_decide():
 def test_the_test_never_decides_both_ways(gk, gt, ak, at, by_gyro):
     costs = TwinCosts(gk, gt, ak, at, by_gyro)
     assert not (costs.twin_wins and costs.keep_wins)
-    assert costs.keep_wins == TwinCosts(gt, gk, at, ak, by_gyro).twin_wins
+    if by_gyro or costs.keep_wins:  # decided on evidence: the same rule either way round
+        assert costs.keep_wins == TwinCosts(gt, gk, at, ak, by_gyro).twin_wins
+
+
+def test_a_gyroscope_preference_counts_only_against_the_fit():
+    """Where the joint-centre costs do not decide and do not lean to the fit, a gyroscope preference
+    for the twin by the gap decides (against their bias towards the fit: a review's recording with
+    the upper arm held still, costs as measured there); one for the fit is no evidence (the online
+    running-side rule may still mirror it)."""
+    assert TwinCosts(81.3, 71.6, 36.5, 35.8).twin_wins
+    assert not TwinCosts(71.6, 81.3, 35.8, 36.5).keep_wins
+    assert not TwinCosts(71.6, 81.3, 35.8, 36.5).twin_wins
+    # ... and not where the accelerations lean to the fit, however weakly (a noisy online re-fit, the
+    # fit right)
+    assert not TwinCosts(83.4, 70.7, 143.8, 248.2).twin_wins
 
 
 @pytest.mark.parametrize("seed", [6, 23, 27, 38])

@@ -21,14 +21,21 @@ the elbow accelerates horizontally in the plane, which the twin reverses. :func:
 computes the two hypotheses' robust costs, gyroscope residuals (the smoother's noise model) and
 joint-centre residuals (:data:`armtrack.kinematics.heading_model.JOINT_ACC_NOISE_M_S2`), on the same
 moving samples. Outside planar motion the gyroscope cost of the twin is far the larger and the
-gyroscopes decide alone (:attr:`TwinCosts.by_gyro`). Otherwise the accelerations decide, and the
-gyroscope costs are not counted: they are evaluated at the parameters the fit optimised for "keep",
-and their residual from axis errors grows with the relative rate, which the twin changes from
-``|w_f - w_u|`` to ``|w_f + w_u|``; so they favour whichever hypothesis was fitted, not the right one
-(simulated report motion, 142 online re-fits: where the twin was right, 19 times, the gyroscope
-costs favoured it once and the accelerations every time). The twin is taken when its joint-centre
-cost is lower by :data:`MIN_GAP` and at most :data:`ACC_REVERSAL_RATIO` of the kept one's: the
-reversed horizontal acceleration must stand out of the residual.
+gyroscopes decide alone (:attr:`TwinCosts.by_gyro`). Otherwise the accelerations decide where they
+can, and the gyroscope costs are not added to them: they are evaluated at the parameters the fit
+optimised for "keep", and their residual from axis errors grows with the relative rate, which the
+twin changes from ``|w_f - w_u|`` to ``|w_f + w_u|``; so they favour the fitted hypothesis whichever
+is right (simulated report motion, 142 online re-fits: where the twin was right, 19 times, the
+gyroscope costs favoured it once and the accelerations every time). The accelerations decide for
+the hypothesis whose joint-centre cost is lower by :data:`MIN_GAP` and at most 1 /
+:data:`ACC_REVERSAL_RATIO` of the other's: the reversed horizontal acceleration must stand out of
+the residual. Where they decide neither way (a joint centre that hardly accelerates: the upper arm
+held still) and do not lean to the fit, the gyroscope costs decide by the same gap; their bias is
+towards the fit, so a preference for the twin is evidence despite it (a review's offline recording
+with the upper arm still: gyroscope costs 81.3 / 71.6 for the right twin, joint-centre costs tied
+36.5 / 35.8). Where the accelerations lean to the fit, however weakly, the gyroscopes do not
+overturn it (a noisy recording's online re-fit: gyroscope costs 83.4 / 70.7, joint-centre 143.8 /
+248.2, the fit right).
 """
 
 from __future__ import annotations
@@ -88,20 +95,32 @@ class TwinCosts:
     @property
     def twin_wins(self) -> bool:
         """Whether the test decided for the twin: by the gyroscope costs alone where they are decisive
-        (:attr:`by_gyro`), else by the joint-centre costs (module docstring), by at least
-        :data:`MIN_GAP` either way."""
+        (:attr:`by_gyro`); else by the joint-centre costs where they decide either way (module
+        docstring), and where they do not and do not lean to the fit, by the gyroscope costs; by at
+        least :data:`MIN_GAP`."""
         if not self.decided:
             return False
-        if self.by_gyro:
-            return self.gyro_twin <= self.gyro_keep - MIN_GAP
-        reversal = self.acc_keep >= ACC_REVERSAL_RATIO * self.acc_twin
-        return reversal and self.acc_twin <= self.acc_keep - MIN_GAP
+        if not self.by_gyro:
+            if _acc_decides(self.acc_keep, self.acc_twin):
+                return True
+            if _acc_decides(self.acc_twin, self.acc_keep):
+                return False
+            if self.acc_twin > self.acc_keep:
+                return False  # the accelerations lean to the fit: no flip on the gyroscopes' word
+        # the gyroscopes alone: decisive outside planar motion; else their bias is towards the fitted
+        # side, so a preference for the twin by the gap is evidence despite it
+        return self.gyro_twin <= self.gyro_keep - MIN_GAP
 
     @property
     def keep_wins(self) -> bool:
-        """The same test the other way round: whether it decided against the twin (for "keep")
-        with the same margins."""
-        return TwinCosts(self.gyro_twin, self.gyro_keep, self.acc_twin, self.acc_keep, self.by_gyro).twin_wins
+        """Whether the test decided for "keep" on evidence: by the gyroscope costs where they are
+        decisive alone, else by the joint-centre costs. Not by a gyroscope preference for "keep"
+        outside that regime: their bias is towards the fit, so it is expected whichever is right."""
+        if not self.decided:
+            return False
+        if self.by_gyro:
+            return self.gyro_keep <= self.gyro_twin - MIN_GAP
+        return _acc_decides(self.acc_twin, self.acc_keep)
 
     @property
     def keep(self) -> float:
@@ -110,6 +129,12 @@ class TwinCosts:
     @property
     def twin(self) -> float:
         return self.gyro_twin + self.acc_twin
+
+
+def _acc_decides(cost_against: float, cost_for: float) -> bool:
+    """Whether the joint-centre costs decide for the hypothesis costing ``cost_for`` (module
+    docstring: lower by :data:`MIN_GAP`, and at most 1 / :data:`ACC_REVERSAL_RATIO` of the other)."""
+    return cost_for <= cost_against - MIN_GAP and cost_against >= ACC_REVERSAL_RATIO * cost_for
 
 
 def hypothesis_costs(
