@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from armtrack.core.quat import heading_quat, qmult
-from armtrack.kinematics.axis import fix_axis_signs, horizontal_sign_evidence
+from armtrack.kinematics.axis import fix_axis_signs, horizontal_sign_evidence, horizontal_sign_undecided
 from synth_hinge import hinge_pair
 
 
@@ -77,3 +77,32 @@ def test_non_finite_input_gives_no_evidence_and_keeps_the_sign():
     g_f[10] = np.nan
     assert horizontal_sign_evidence(x, x, q_u, q_f, g_u, g_f)[0] == 0.0
     assert fix_axis_signs(x, x, q_u, q_f, g_u, g_f)[1] @ x > 0.99
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_sign_is_undecided_only_without_evidence(seed):
+    """The online hinge filter keeps its running side where a re-solve's sign is undecided
+    (``horizontal_sign_undecided``): with the accelerations the right sign is decided here, and the
+    wrong one is not; without accelerations (rates blind on this motion) neither is."""
+    dt, q_u, q_f, g_u, g_f, a_u, a_f = _horizontal_hinge(seed=seed)
+    x = np.array([1.0, 0.0, 0.0])
+    assert not horizontal_sign_undecided(x, x, q_u, q_f, g_u, g_f, a_u, a_f, dt)
+    assert horizontal_sign_undecided(x, -x, q_u, q_f, g_u, g_f, a_u, a_f, dt)
+    assert horizontal_sign_undecided(x, x, q_u, q_f, g_u, g_f)
+    z = np.array([0.0, 0.0, 1.0])  # a vertical axis: the heading-free test decides its sign
+    assert not horizontal_sign_undecided(z, z, q_u, q_f, g_u, g_f)
+
+
+def test_online_hinge_keeps_its_running_side_on_an_undecided_re_solve():
+    """Simulated report motion (planar), ``--joint hinge --online``: a re-solve landed half a turn
+    from the running heading on a sign neither test decided; it now keeps the running side (before:
+    53 deg elbow-angle error over the recording; now 2.5)."""
+    from armtrack.pipeline.process import process_recording
+    from armtrack.sources.simulator import simulate
+
+    rec, truth = simulate("report_planar", 60.0, seed=0)
+    for sensor in rec.sensors.values():
+        sensor.quat_wxyz = None
+    res = process_recording(rec, online=True, joint="hinge")
+    err = np.abs(res.columns["elbow_angle_deg"] - np.degrees(truth.elbow_angle_rad))
+    assert np.mean(err) < 5.0

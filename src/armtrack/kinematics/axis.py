@@ -198,12 +198,9 @@ def fix_axis_signs(
     """
     q_u = np.asarray(q_world_from_upper, dtype=float)
     q_f = np.asarray(q_world_from_forearm, dtype=float)
-    a_u = qrotate(q_u, j_upper)
-    a_f = qrotate(q_f, j_forearm)
-    zz = a_u[:, 2] * a_f[:, 2]
-    decisive = abs(float(np.sum(zz))) > 0.5 * float(np.sum(np.abs(zz))) and float(np.mean(np.abs(zz))) > 0.02
+    decisive, zz_sum = _vertical_sign_test(j_upper, j_forearm, q_u, q_f)
     if decisive or gyr_upper_rad_s is None or gyr_forearm_rad_s is None:
-        return (j_upper, -j_forearm) if float(np.sum(zz)) < 0 else (j_upper, j_forearm)
+        return (j_upper, -j_forearm) if zz_sum < 0 else (j_upper, j_forearm)
     evidence = horizontal_sign_evidence(
         j_upper,
         j_forearm,
@@ -216,6 +213,56 @@ def fix_axis_signs(
         dt_s,
     )
     return (j_upper, j_forearm) if sum(evidence) <= 0 else (j_upper, -j_forearm)
+
+
+def _vertical_sign_test(
+    j_upper: FloatArray, j_forearm: FloatArray, q_u: FloatArray, q_f: FloatArray
+) -> tuple[bool, float]:
+    """The heading-free sign test of :func:`fix_axis_signs`: whether the two world axes' shared
+    vertical components decide the relative sign, and their summed product (negative: flip)."""
+    zz = qrotate(q_u, j_upper)[:, 2] * qrotate(q_f, j_forearm)[:, 2]
+    decisive = abs(float(np.sum(zz))) > 0.5 * float(np.sum(np.abs(zz))) and float(np.mean(np.abs(zz))) > 0.02
+    return decisive, float(np.sum(zz))
+
+
+def horizontal_sign_undecided(
+    j_upper: FloatArray,
+    j_forearm: FloatArray,
+    q_world_from_upper: ArrayLike,
+    q_world_from_forearm: ArrayLike,
+    gyr_upper_rad_s: ArrayLike,
+    gyr_forearm_rad_s: ArrayLike,
+    acc_upper_m_s2: ArrayLike | None = None,
+    acc_forearm_m_s2: ArrayLike | None = None,
+    dt_s: float | None = None,
+) -> bool:
+    """Whether the relative sign of ``j_forearm`` is a horizontal axis's guess rather than a
+    decision: the vertical test does not decide it and the two horizontal tests
+    (:func:`horizontal_sign_evidence`) favour it by less than :data:`SIGN_DECIDED_RATIO` (the product
+    of their score ratios)."""
+    q_u = np.asarray(q_world_from_upper, dtype=float)
+    q_f = np.asarray(q_world_from_forearm, dtype=float)
+    if _vertical_sign_test(j_upper, j_forearm, q_u, q_f)[0]:
+        return False
+    evidence = horizontal_sign_evidence(
+        j_upper,
+        j_forearm,
+        q_u,
+        q_f,
+        gyr_upper_rad_s,
+        gyr_forearm_rad_s,
+        acc_upper_m_s2,
+        acc_forearm_m_s2,
+        dt_s,
+    )
+    return sum(evidence) > -math.log(SIGN_DECIDED_RATIO)
+
+
+#: A horizontal axis's relative sign counts as decided when the sign tests' score ratios favour it by
+#: at least this product: the scores are sums of residual sizes, the wrong sign's the right one's plus
+#: twice the reversed signal, so 2 is that reversal as large as the residual (signal to noise 1, as
+#: the 2-DoF twin test's ``elbow_twin.ACC_REVERSAL_RATIO``).
+SIGN_DECIDED_RATIO = 2.0
 
 
 def horizontal_sign_evidence(

@@ -54,7 +54,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -70,6 +70,7 @@ from armtrack.kinematics.axis import (
     HingeAxes,
     estimate_elbow_axes,
     estimate_hinge_axes,
+    horizontal_sign_undecided,
 )
 from armtrack.kinematics.joint_centre import estimate_joint_centre, joint_centre_acceleration
 from armtrack.kinematics.online_stage import OnlineStage, check_sample
@@ -494,6 +495,22 @@ class OnlineHeadingCorrector(OnlineStage):
             )
             if hinge_misfit_rad(q_u, hc_in_use) < misfit:
                 hc = hc_in_use
+        if (
+            refine
+            and self.dof == 1
+            and self.initialized
+            and isinstance(hc.axes, HingeAxes)
+            and abs(float(hm.wrap(float(hc.delta_rad[-1]) - self.delta_rad))) > 0.5 * np.pi
+            and horizontal_sign_undecided(
+                hc.axes.j_upper, hc.axes.j_forearm, q_u, q_f, g_u, g_f, a_u, a_f, self.dt_s
+            )
+        ):
+            # the re-solve landed half a turn from the running heading on a horizontal axis's sign
+            # that no test decided: keep the running side (the 2-DoF filter's rule, elbow2dof)
+            flipped = replace(hc.axes, j_forearm=-hc.axes.j_forearm)
+            hc = correct_heading_offline(
+                t, q_u, q_f, g_u, g_f, a_u, a_f, axes=flipped, dof=self.dof, refine_axes=False
+            )
         self.axes = hc.axes
         self.carrying_cos = hc.carrying_cos
         if self._given_axes is None and self._next_axis >= len(ONLINE_AXIS_SCHEDULE_S):
