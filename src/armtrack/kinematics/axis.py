@@ -201,18 +201,9 @@ def fix_axis_signs(
     decisive, zz_sum = _vertical_sign_test(j_upper, j_forearm, q_u, q_f)
     if decisive or gyr_upper_rad_s is None or gyr_forearm_rad_s is None:
         return (j_upper, -j_forearm) if zz_sum < 0 else (j_upper, j_forearm)
-    evidence = horizontal_sign_evidence(
-        j_upper,
-        j_forearm,
-        q_u,
-        q_f,
-        gyr_upper_rad_s,
-        gyr_forearm_rad_s,
-        acc_upper_m_s2,
-        acc_forearm_m_s2,
-        dt_s,
-    )
-    return (j_upper, j_forearm) if sum(evidence) <= 0 else (j_upper, -j_forearm)
+    rates_accs = (gyr_upper_rad_s, gyr_forearm_rad_s, acc_upper_m_s2, acc_forearm_m_s2, dt_s)
+    evidence = sum(horizontal_sign_evidence(j_upper, j_forearm, q_u, q_f, *rates_accs))
+    return (j_upper, j_forearm) if evidence <= 0 else (j_upper, -j_forearm)
 
 
 def _vertical_sign_test(
@@ -244,18 +235,9 @@ def horizontal_sign_undecided(
     q_f = np.asarray(q_world_from_forearm, dtype=float)
     if _vertical_sign_test(j_upper, j_forearm, q_u, q_f)[0]:
         return False
-    evidence = horizontal_sign_evidence(
-        j_upper,
-        j_forearm,
-        q_u,
-        q_f,
-        gyr_upper_rad_s,
-        gyr_forearm_rad_s,
-        acc_upper_m_s2,
-        acc_forearm_m_s2,
-        dt_s,
-    )
-    return sum(evidence) > -math.log(SIGN_DECIDED_RATIO)
+    rates_accs = (gyr_upper_rad_s, gyr_forearm_rad_s, acc_upper_m_s2, acc_forearm_m_s2, dt_s)
+    evidence = sum(horizontal_sign_evidence(j_upper, j_forearm, q_u, q_f, *rates_accs))
+    return evidence > -math.log(SIGN_DECIDED_RATIO)
 
 
 #: A horizontal axis's relative sign counts as decided when the sign tests' score ratios favour it by
