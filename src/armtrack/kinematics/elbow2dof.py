@@ -961,7 +961,7 @@ class OnlineElbowHeadingCorrector(OnlineStage):
         carries the earlier re-fits' decisions and the filter's tracking since. Before the first
         correction (no running heading) an undecided re-fit is kept as fitted."""
         costs = _twin_costs_causal(t, *cols, acc, delta, axes)
-        flipped = self.initialized and abs(float(hm.wrap(float(delta[-1]) - self.delta_rad))) > 0.5 * np.pi
+        flipped = self.initialized and hm.heading_gap_rad(float(delta[-1]), self.delta_rad) > 0.5 * np.pi
         if costs.twin_wins or (flipped and not costs.keep_wins):
             return _mirror(delta, axes)
         return delta, axes

@@ -500,7 +500,7 @@ class OnlineHeadingCorrector(OnlineStage):
             and self.dof == 1
             and self.initialized
             and isinstance(hc.axes, HingeAxes)
-            and abs(float(hm.wrap(float(hc.delta_rad[-1]) - self.delta_rad))) > 0.5 * np.pi
+            and hm.heading_gap_rad(float(hc.delta_rad[-1]), self.delta_rad) > 0.5 * np.pi
             and horizontal_sign_undecided(
                 hc.axes.j_upper, hc.axes.j_forearm, q_u, q_f, g_u, g_f, a_u, a_f, self.dt_s
             )

@@ -310,6 +310,12 @@ def wrap(a: FloatArray | float) -> FloatArray:
     return np.pi - np.mod(np.pi - np.asarray(a, dtype=float), 2 * np.pi)
 
 
+def heading_gap_rad(a_rad: float, b_rad: float) -> float:
+    """How far apart two headings are (rad, in ``[0, pi]``); more than ``pi / 2`` puts ``a`` nearer
+    ``b``'s mirror half a turn away than ``b`` (the online filters' running-side rules)."""
+    return abs(float(wrap(a_rad - b_rad)))
+
+
 def banded_sym_times(P: NDArray[np.float64], x: NDArray[np.float64]) -> NDArray[np.float64]:
     """``A @ x`` for the symmetric pentadiagonal ``A`` stored in upper form ``P`` (3, K), the layout of
     ``scipy.linalg.solveh_banded``: ``P[2]`` the diagonal, ``P[1, 1:]`` and ``P[0, 2:]`` the first and

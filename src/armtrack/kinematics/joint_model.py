@@ -534,7 +534,7 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
                 # a 2-DoF fit that explains its motion: the hinge does not overturn its heading (a
                 # horizontal hinge axis also fits the heading half a turn away); the headings now, as
                 # each filter's re-fit (which re-makes this choice) may have flipped it
-                gap = float(hm.wrap(self.hinge.delta_rad - self.elbow.delta_rad))
-                hinge = abs(gap) <= ONLINE_MIRROR_GAP_RAD
+                gap = hm.heading_gap_rad(self.hinge.delta_rad, self.elbow.delta_rad)
+                hinge = gap <= ONLINE_MIRROR_GAP_RAD
             self._choice = "hinge" if hinge else "elbow"
         return True
