@@ -55,10 +55,12 @@ def test_offline_correction_splits_at_a_slide_and_says_so(motion, seed, at_s, mo
     assert 17 <= deg <= 33 and at_s - 15 <= at <= at_s + 20
     away = (np.abs(t - at_s - 1.0) > 20.0) & (t > 10.0)
     assert np.mean(err[away]) < 1.0
-    # one set of axes for the whole recording (the correction before the split) is clearly worse
+    # one set of axes for the whole recording (the correction before the split) is clearly worse:
+    # 0.34 / 3.97 / 0.27 against 0.09 / 0.22 / 0.07 deg (it was 1.02 / 4.00 / 1.86 before the
+    # orientation residual weighed the flexion twist's uncertainty, which two mountings make large)
     monkeypatch.setattr(E, "slide_splits", lambda *a, **k: [])
     _, err_one, _ = _run(motion, seed, cfg)
-    assert np.mean(err_one[away]) > 1.5 * np.mean(err[away]) + 0.5
+    assert np.mean(err_one[away]) > 2.5 * np.mean(err[away])
 
 
 @pytest.mark.parametrize(("motion", "seed"), [("random", 1), ("drinking", 2), ("arm_raise", 3)])

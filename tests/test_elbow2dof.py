@@ -279,6 +279,68 @@ def test_online_sample_coefficients_equal_the_model(j1, j2, r_u, r_f, g_u, g_f, 
     np.testing.assert_allclose(sig, em.sigmas(g_u[None], g_f[None])[0], atol=1e-12)
 
 
+@settings(max_examples=40, deadline=None)
+@given(unit, unit, unit, unit, st.floats(-4.0, 4.0), st.floats(0.0, 1.0))
+def test_online_orientation_sigma_equals_the_model(j1, j2, r_u, r_f, delta, twist_std):
+    """The online filter's plain-float orientation sigma with an uncertain twist equals the model's, and
+    the heading-free bound is never below the sensitivity at any heading."""
+    from armtrack.kinematics.elbow2dof import _sample_orientation_sigma
+
+    j1, j2 = np.asarray(j1) / np.linalg.norm(j1), np.asarray(j2) / np.linalg.norm(j2)
+    j_twist = np.cross([1.0, 0.0, 0.0], j1)
+    q_u, q_f = normalize(np.array([0.3, *r_u])), normalize(np.array([-0.6, *r_f]))
+    a_t, q = qrotate(q_u, j_twist)[None], qrotate(q_f, j2)[None]
+    sens = em.twist_sensitivity(a_t, q, np.array([delta]))
+    got = _sample_orientation_sigma(*(v.tolist() for v in (q_u, q_f, j_twist, j2)), delta, twist_std)
+    np.testing.assert_allclose(got, em.orientation_sigma(sens, twist_std)[0], rtol=1e-12)
+    # the sensitivity is that of r_o to turning j1 about the band's x: a finite difference
+    h = 1e-6
+    j1_turned = qrotate(quat_from_axis_angle(np.array([1.0, 0.0, 0.0]), h), j1)
+    a2 = qrotate(heading_quat(delta), q[0])
+    fd = (qrotate(q_u, j1_turned) @ a2 - qrotate(q_u, j1) @ a2) / h
+    np.testing.assert_allclose(sens[0], abs(fd), atol=1e-5)
+    assert em.twist_sensitivity(a_t, q)[0] >= sens[0] - 1e-12
+
+
+@given(st.floats(0.0, 1e6), st.floats(0.0, 1e6))
+def test_twist_std_falls_with_the_gap_and_is_capped(a, b):
+    lo, hi = sorted((a, b))
+    assert 0 < em.twist_std_rad(hi) <= em.twist_std_rad(lo) <= em.TWIST_UNIFORM_STD_RAD
+
+
+def test_twist_std_at_the_searchs_limits():
+    assert np.degrees(em.twist_std_rad(9.0)) == pytest.approx(20.0 / 3.0)
+    assert em.twist_std_rad(0.0) == em.TWIST_UNIFORM_STD_RAD
+    assert em.twist_std_rad(float("nan")) == 0.0  # axes given, not searched: taken as they are
+
+
+def test_twist_profile_tells_a_flexing_elbow_from_one_that_barely_flexes():
+    """Neither recording lets the gyroscopes identify the flexion twist (search gap < 9), but
+    elbow_flexion bends the elbow 100 deg, which only the right axis keeps at a constant angle to the
+    pronation axis: its profile gives ~1 deg; arm_raise bends it 5-25 deg: tens of degrees."""
+    found = {}
+    for motion, seed in (("elbow_flexion", 0), ("arm_raise", 9)):
+        rec, _, qu, qf = _run(motion, seed=seed)
+        su, sf = rec.sensors["upper"], rec.sensors["forearm"]
+        found[motion] = estimate_elbow_axes_2dof(rec.t, qu, qf, su.gyr_rad_s, sf.gyr_rad_s)
+    assert all(a.twist_gap < 9 for a in found.values())
+    assert np.degrees(found["elbow_flexion"].twist_std_rad) < 3.0
+    assert np.degrees(found["arm_raise"].twist_std_rad) > 15.0
+
+
+@pytest.mark.parametrize("seed", [9, 12])
+def test_online_elbow_that_barely_flexes_stays_within_target(seed):
+    """arm_raise bends the elbow only 5-25 deg: the motion never identifies the flexion axis' twist
+    (search gap ~0), and with the orientation residual trusted as if the axis were right to 3 deg a
+    re-fit's heading went 20-40 deg off (3.03 / 3.84 deg elbow-angle MAE before; 2.46 / 1.43 now)."""
+    rec, tr, qu, qf = _run("arm_raise", seed=seed, online=True)
+    su, sf = rec.sensors["upper"], rec.sensors["forearm"]
+    corr = OnlineElbowHeadingCorrector(0.02)
+    q_on = corr.process(qu, qf, su.gyr_rad_s, sf.gyr_rad_s, su.acc_m_s2, sf.acc_m_s2, t=rec.t)
+    assert not corr.axes.excited
+    assert _mae_deg(qu, q_on, tr) < 3.0
+
+
 def _fake_fit(new_quality: float, kept_quality: float, calls: list):
     """A stand-in for ``elbow2dof._fit``: the first fit identifies axes ``A``; later free fits do not
     identify theirs (``B``) and explain ``new_quality``; a fit with axes given explains ``kept_quality``."""

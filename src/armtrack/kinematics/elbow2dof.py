@@ -21,6 +21,16 @@ weighted eigen-problem of the (linear-in-the-axis) gyro residual with a prior on
 carrying cosine by a weighted median, the heading by the robust smoother. The gyro residual does not
 depend on the axes' signs; :func:`estimate_elbow_axes_2dof` leaves the ISB signs to calibration.
 
+**The flexion twist's uncertainty.** The orientation residual assumes axes right to 3 deg. Where the
+elbow barely flexes (raising a straight arm) the motion does not identify the twist, yet ``a1 . a2``
+still moves with the few degrees of flexion the gyroscopes cannot see, and a heading fitted to it with
+a wrong axis was 20-40 deg off. Each fit therefore takes the twist's standard deviation from its
+profile likelihood (:func:`_twist_profile`: the axis turned 20 deg either way, carrying cosine and
+heading re-fitted; the refinement before it uses the search's gyro-only gap) and weighs the
+orientation residual with it (:func:`elbow2dof_model.orientation_sigma`), offline and in the online
+filter (``Elbow2DofAxes.twist_std_rad``; 0 for axes given from outside, taken as they are). Where the
+flexion is large the residual ties the twist itself and keeps its weight.
+
 The search sees a bounded, informative subsample (the most excited 5 s window of each stretch of a long
 recording), and the twist is chosen with a weak zero-mean prior on the relative heading
 (:data:`DELTA_PRIOR_STD_RAD`), which only decides between twists the data cannot separate.
@@ -61,7 +71,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from armtrack.core.arrays import check_series as _check
 from armtrack.core.arrays import floor_quotient, map_rows, median_step, row_norm
-from armtrack.core.quat import heading_quat, qconj, qmult, qrotate, turn_heading
+from armtrack.core.quat import heading_quat, qconj, qmult, qrotate, quat_from_axis_angle, turn_heading
 from armtrack.estimation.vqf_estimator import offline_orientation
 from armtrack.kinematics import elbow2dof_model as em
 from armtrack.kinematics import heading_model as hm
@@ -72,6 +82,8 @@ FloatArray = NDArray[np.float64]
 #: Both accelerometers' specific forces (m/s^2), ``(acc_upper, acc_forearm)``, each ``(N, 3)``.
 Accelerations = tuple[FloatArray, FloatArray]
 _NO_ACC = np.full(6, np.nan)
+#: The band's long axis in its own frame (the flexion axis' twist is about the upper band's).
+_BAND_X = np.array([1.0, 0.0, 0.0])
 
 #: Heading window of the global grid search (s): the drift is nearly constant over it.
 WINDOW_S = 5.0
@@ -142,7 +154,9 @@ class Elbow2DofAxes:
     ``carrying_cos`` is the constant cosine of the angle between their world directions;
     ``quality`` in [0, 1] is ``1 - rms(gyro residual) / rms(relative rate)`` on the moving samples;
     ``excited`` whether the motion identified the axes (enough motion, a unique twist), with the
-    reason in ``message``. ``twist_gap`` is the chi-square gap of the twist search.
+    reason in ``message``. ``twist_gap`` is the chi-square gap of the twist search (gyroscopes
+    alone), ``twist_std_rad`` the flexion axis' twist uncertainty from the whole fit (its profile
+    likelihood, :func:`_twist_profile`; 0: axes taken as exact, as for axes given from outside).
     """
 
     flexion_upper: FloatArray
@@ -152,6 +166,7 @@ class Elbow2DofAxes:
     excited: bool
     message: str
     twist_gap: float = float("nan")
+    twist_std_rad: float = 0.0
 
 
 @dataclass
@@ -292,7 +307,7 @@ def _twist_search(t, q_u, q_f, w_u, p, sig, inflation):
     """Global grid over the flexion axis' twist ``alpha`` and the heading per window (gyro residual).
 
     ``w_u``, ``p``: both gyroscopes in the world (:func:`_twist_coefficients`). Returns ``(alpha (rad),
-    delta per sample, chi-square gap to twists >= 20 deg away)``.
+    delta per sample, chi-square gap to twists >= em.TWIST_SPAN_RAD (20 deg) away)``.
     """
     cy, cz = _twist_coefficients(q_u, q_f, w_u, p)
     dgrid = np.linspace(-np.pi, np.pi, DELTA_BINS, endpoint=False)
@@ -317,7 +332,7 @@ def _twist_search(t, q_u, q_f, w_u, p, sig, inflation):
     cost /= inflation
     path, total = em.viterbi(cost, dgrid, em.window_step_sigma(np.diff(centres)))
     best = int(np.argmin(total))
-    far = np.abs(hm.wrap(2 * (agrid - agrid[best]))) / 2 >= np.deg2rad(20.0)
+    far = np.abs(hm.wrap(2 * (agrid - agrid[best]))) / 2 >= em.TWIST_SPAN_RAD
     gap = float(np.min(total[far]) - total[best]) if far.any() else 0.0
     # the gap above is the data's alone; the choice adds the prior on the relative heading
     # (DELTA_PRIOR_STD_RAD), which decides between twists the data cannot tell apart (a still, hanging
@@ -336,7 +351,11 @@ def _refit_axis(G: FloatArray, w: FloatArray, prior: FloatArray, old: FloatArray
 
 
 def _fit(t, q_u, q_f, gyr_u, gyr_f, dt, axes: Elbow2DofAxes | None):
-    """Axes (estimated when ``axes`` is None) and the smoothed heading on the given samples."""
+    """Axes (estimated when ``axes`` is None) and the smoothed heading on the given samples.
+
+    Estimated axes carry the flexion twist's uncertainty (:func:`_twist_profile`); the last smoothing
+    (and, with axes given, the only one) weighs the orientation residual with it
+    (:func:`elbow2dof_model.orientation_sigma`)."""
     inflation = max(hm.CORRELATION_TIME_S / dt, 1.0)
     # both gyroscopes in the world (the forearm's uncorrected), the same in every round
     w_u, p = qrotate(q_u, gyr_u), qrotate(q_f, gyr_f)
@@ -350,12 +369,17 @@ def _fit(t, q_u, q_f, gyr_u, gyr_f, dt, axes: Elbow2DofAxes | None):
         j2 = ex.copy()
         c_axes = 0.0
         rounds = REFINE_ROUNDS
+        # refined with the twist as uncertain as the gyroscopes left it; the profile below adds
+        # what the orientation residual knows
+        twist_std = em.twist_std_rad(gap)
     else:
         j1, j2 = _unit(axes.flexion_upper), _unit(axes.pronation_forearm)
         c_axes, gap = float(axes.carrying_cos), axes.twist_gap
-        coef = em.coefficients(qrotate(q_u, j1), qrotate(q_f, j2), w_u, p, c_axes)
-        delta = _grid_delta_path(t, coef, sig, inflation)
         rounds = 1
+        twist_std = axes.twist_std_rad
+        sig_g = sig if twist_std == 0 else _with_orientation_sigma(sig, q_u, q_f, j1, j2, twist_std, None)
+        coef = em.coefficients(qrotate(q_u, j1), qrotate(q_f, j2), w_u, p, c_axes)
+        delta = _grid_delta_path(t, coef, sig_g, inflation)
     t_knots = _knots(t)
     knots = np.interp(t_knots, t, delta)
     rest = hm.rest_mask(t, gyr_u, gyr_f)
@@ -375,7 +399,12 @@ def _fit(t, q_u, q_f, gyr_u, gyr_f, dt, axes: Elbow2DofAxes | None):
             v = np.sum(a1 * qrotate(q_fc, j2), axis=1)
             c_axes = float(_weighted_median(v, wts))
         coef = em.coefficients(qrotate(q_u, j1), qrotate(q_f, j2), w_u, p, c_axes)
-        knots, delta, wts = em.smooth_heading(t, coef, sig, knots, KNOT_S, inflation, rest=rest)
+        sig_r = sig if twist_std == 0 else _with_orientation_sigma(sig, q_u, q_f, j1, j2, twist_std, delta)
+        knots, delta, wts = em.smooth_heading(t, coef, sig_r, knots, KNOT_S, inflation, rest=rest)
+    if axes is None:
+        twist_std = _twist_profile(t, q_u, q_f, w_u, p, sig, inflation, rest, j1, j2, delta, knots, wts)
+        sig_r = _with_orientation_sigma(sig, q_u, q_f, j1, j2, twist_std, delta)
+        knots, delta, wts = em.smooth_heading(t, coef, sig_r, knots, KNOT_S, inflation, rest=rest)
     r, _ = em.evaluate(coef, delta)
     rel = row_norm(qrotate(qmult(heading_quat(delta), q_f), gyr_f) - w_u)
     if moving.sum() >= 2:
@@ -394,8 +423,40 @@ def _fit(t, q_u, q_f, gyr_u, gyr_f, dt, axes: Elbow2DofAxes | None):
     if quality < MIN_QUALITY:
         problems.append(f"poor 2-DoF fit (quality {quality:.2f} < {MIN_QUALITY})")
     excited = moving_s >= MIN_MOVING_S and gap >= MIN_ALPHA_GAP
-    out_axes = Elbow2DofAxes(j1, j2, c_axes, quality, bool(excited), "; ".join(problems) or "ok", gap)
+    out_axes = Elbow2DofAxes(
+        j1, j2, c_axes, quality, bool(excited), "; ".join(problems) or "ok", gap, float(twist_std)
+    )
     return out_axes, delta, wts, (t_knots, knots)
+
+
+def _with_orientation_sigma(sig, q_u, q_f, j1, j2, twist_std: float, delta) -> FloatArray:
+    """``sig`` (N, 2) with the orientation residual's sigma for a flexion twist uncertain by
+    ``twist_std`` (rad) at heading ``delta`` (N,; None: the bound over headings)."""
+    out = sig.copy()
+    a_twist = qrotate(q_u, np.cross(_BAND_X, j1))
+    out[:, 1] = em.orientation_sigma(em.twist_sensitivity(a_twist, qrotate(q_f, j2), delta), twist_std)
+    return out
+
+
+def _twist_profile(t, q_u, q_f, w_u, p, sig, inflation, rest, j1, j2, delta, knots, wts) -> float:
+    """Standard deviation (rad) of the fitted flexion axis' twist from everything the fit uses.
+
+    The search's gap (``twist_gap``) sees the gyroscopes alone; the orientation residual also ties the
+    twist where the elbow flexes (only the right axis keeps ``a1 . a2`` constant). Here the flexion
+    axis is turned :data:`elbow2dof_model.TWIST_SPAN_RAD` either way about the upper band's x, the
+    carrying cosine re-fitted and the heading re-smoothed, and the rise of the robust cost
+    (:func:`elbow2dof_model.heading_cost`, both residuals and the drift prior) gives the std
+    (:func:`elbow2dof_model.twist_std_rad`): the profile likelihood of the twist, the heading free.
+    """
+    costs = []
+    for turn in (0.0, -em.TWIST_SPAN_RAD, em.TWIST_SPAN_RAD):
+        j = j1 if turn == 0 else qrotate(quat_from_axis_angle(_BAND_X, turn), j1)
+        a1 = qrotate(q_u, j)
+        c = float(_weighted_median(np.sum(a1 * qrotate(qmult(heading_quat(delta), q_f), j2), axis=1), wts))
+        coef = em.coefficients(a1, qrotate(q_f, j2), w_u, p, c)
+        x, _, _ = em.smooth_heading(t, coef, sig, knots, KNOT_S, inflation, rest=rest)
+        costs.append(em.heading_cost(t, coef, sig, x, KNOT_S, inflation, rest))
+    return em.twist_std_rad(min(costs[1], costs[2]) - costs[0])
 
 
 def _weighted_median(v: FloatArray, w: FloatArray) -> float:
@@ -848,6 +909,20 @@ def _sample_coefficients(q_u, q_f, g_u, g_f, j1, j2, c_axes):
     return coef, (em.GYRO_NOISE_RAD_S + em.AXIS_NOISE_RAD * rate, em.ORIENT_NOISE)
 
 
+def _sample_orientation_sigma(q_u, q_f, j_twist, j2, delta: float, twist_std: float) -> float:
+    """One sample's orientation-residual sigma with an uncertain twist at heading ``delta``: plain-float
+    twin of :func:`elbow2dof_model.orientation_sigma` of :func:`elbow2dof_model.twist_sensitivity`
+    (``j_twist = x_band x j1``; tested equal)."""
+    a = _rot(q_u, j_twist)
+    q = _rot(q_f, j2)
+    d = (
+        (a[0] * q[0] + a[1] * q[1]) * math.cos(delta)
+        + (a[1] * q[0] - a[0] * q[1]) * math.sin(delta)
+        + a[2] * q[2]
+    )
+    return math.sqrt(em.ORIENT_NOISE**2 + (d * twist_std) ** 2)
+
+
 # ------------------------------------------------------------------------------------------------ online
 
 
@@ -899,6 +974,8 @@ class OnlineElbowHeadingCorrector(OnlineStage):
         self._axes_id: Elbow2DofAxes | None = None
         self._j1: list[float] = []
         self._j2: list[float] = []
+        self._j_twist: list[float] = []
+        self._twist_std = 0.0
         self._axes_watch = hm.AxesMoveWatch()
 
     @property
@@ -1003,12 +1080,20 @@ class OnlineElbowHeadingCorrector(OnlineStage):
             self._j1 = _unit(self.axes.flexion_upper).tolist()
             self._j2 = _unit(self.axes.pronation_forearm).tolist()
             self._axes_id = self.axes
+            self._twist_std = self.axes.twist_std_rad
+            self._j_twist = np.cross(_BAND_X, self._j1).tolist()
         self.delta_rad += self._rate * dt
         p00, p01, p11 = hm.predict_drift(self._P, dt, self._rest.at_rest)
         ax = self.axes
+        qu, qf = q_u.tolist(), q_f.tolist()
         coef, sig = _sample_coefficients(
-            q_u.tolist(), q_f.tolist(), g_u.tolist(), g_f.tolist(), self._j1, self._j2, ax.carrying_cos
+            qu, qf, g_u.tolist(), g_f.tolist(), self._j1, self._j2, ax.carrying_cos
         )
+        if self._twist_std > 0:  # the axes' flexion twist is uncertain (module docstring)
+            sig_o = _sample_orientation_sigma(
+                qu, qf, self._j_twist, self._j2, self.delta_rad, self._twist_std
+            )
+            sig = (sig[0], sig_o)
         inflation = max(hm.CORRELATION_TIME_S / dt, 1.0)
         c, s = math.cos(self.delta_rad), math.sin(self.delta_rad)
         for k in range(2):

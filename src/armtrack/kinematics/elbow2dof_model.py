@@ -18,6 +18,12 @@ Both are of the form ``A cos(delta) + B sin(delta) + C`` with per-sample ``A, B,
 axes only, so a grid over ``delta`` costs an outer product and the derivative is exact. Both are also
 linear in ``j1`` (and in ``j2``): :func:`gyro_design_j1` / :func:`gyro_design_j2` give the vectors
 ``G`` with ``r_g = j . G``, used to re-fit an axis by a weighted eigen-problem.
+
+The orientation residual's noise (:data:`ORIENT_NOISE`, 3 deg of axis error) holds for axes the motion
+identified. The flexion axis is found as a twist about the upper band's x; where the motion leaves that
+twist uncertain (an elbow that barely flexes), ``a1 . a2`` moves with the flexion the gyroscopes cannot
+see, and the residual's variance gains ``(d r_o / d twist * twist std)^2`` (:func:`twist_std_rad`,
+:func:`twist_sensitivity`, :func:`orientation_sigma`).
 """
 
 from __future__ import annotations
@@ -66,6 +72,47 @@ def coefficients(a1: FloatArray, q: FloatArray, w_u: FloatArray, p: FloatArray, 
     out[:, 1, 0], out[:, 1, 1] = o[0], o[1]
     out[:, 1, 2] = o[2] - c_axes
     return out
+
+
+#: The twist search's chi-square gap compares the best twist with those at least this far from it.
+TWIST_SPAN_RAD = float(np.deg2rad(20.0))
+#: Standard deviation of a twist the motion says nothing about: uniform over half a turn (axes are signless).
+TWIST_UNIFORM_STD_RAD = float(np.pi / np.sqrt(12.0))
+
+
+def twist_std_rad(gap: float) -> float:
+    """Standard deviation (rad) of the flexion axis' twist implied by the twist search's chi-square gap.
+
+    A quadratic cost rising as ``(d_twist / std)^2`` makes twists :data:`TWIST_SPAN_RAD` away cost
+    ``gap`` more, so ``std = TWIST_SPAN_RAD / sqrt(gap)``, capped at :data:`TWIST_UNIFORM_STD_RAD` (gap
+    9, the search's "identified" limit, gives 6.7 deg; gap 1, 20 deg). A gap that is not finite
+    (axes given, not searched) gives 0: the axes are taken as they are.
+    """
+    if not np.isfinite(gap):
+        return 0.0
+    if gap <= (TWIST_SPAN_RAD / TWIST_UNIFORM_STD_RAD) ** 2:
+        return TWIST_UNIFORM_STD_RAD
+    return float(TWIST_SPAN_RAD / np.sqrt(gap))
+
+
+def twist_sensitivity(a_twist: FloatArray, q: FloatArray, delta: FloatArray | None = None) -> FloatArray:
+    """``|d r_o / d twist|`` (N,) of the orientation residual, per radian of the flexion axis' twist.
+
+    The twist turns ``j1`` about the upper band's x: ``d j1 = x_band x j1``, world direction
+    ``a_twist = R_wu (x_band x j1)`` (N, 3); ``q = R_wf j2`` (N, 3, uncorrected forearm). At ``delta``
+    (N,) the sensitivity is ``|a_twist . Rz(delta) q|``; with ``delta`` None (heading not known yet)
+    its largest value over all headings, ``sqrt(A^2 + B^2) + |C|``.
+    """
+    a, b, c = rz_dot(a_twist, q)
+    if delta is None:
+        return np.hypot(a, b) + np.abs(c)
+    return np.abs(a * np.cos(delta) + b * np.sin(delta) + c)
+
+
+def orientation_sigma(sensitivity: FloatArray, twist_std: float) -> FloatArray:
+    """Standard deviation (N,) of ``r_o``: :data:`ORIENT_NOISE` and an uncertain twist (:func:`twist_std_rad`)
+    times its :func:`twist_sensitivity`, added in quadrature."""
+    return np.sqrt(ORIENT_NOISE**2 + (sensitivity * twist_std) ** 2)
 
 
 def sigmas(gyr_u: FloatArray, gyr_f: FloatArray) -> FloatArray:
@@ -223,6 +270,38 @@ def smooth_heading(
             break
     delta = bl * x[k0] + al * x[k1]
     return x, delta, wts[:, 0] * wts[:, 1]
+
+
+def knots_to_samples(t: FloatArray, x: FloatArray, knot_s: float) -> FloatArray:
+    """``delta`` (N,) at times ``t`` of the piecewise-linear knots ``x`` (every ``knot_s`` from ``t[0]``)."""
+    u = (t - t[0]) / knot_s
+    k0 = np.minimum(np.floor(u).astype(int), len(x) - 2)
+    al = u - k0
+    return (1 - al) * x[k0] + al * x[k0 + 1]
+
+
+def robust_cost(u: FloatArray) -> FloatArray:
+    """Huber cost in chi-square units of normalised residuals ``u``: ``u^2`` within :data:`hm.HUBER_K`,
+    linear beyond (the cost whose IRLS weights are :func:`robust_weights`)."""
+    au = np.abs(u)
+    return np.where(au <= hm.HUBER_K, au * au, 2 * hm.HUBER_K * au - hm.HUBER_K**2)
+
+
+def heading_cost(
+    t: FloatArray,
+    coef: FloatArray,
+    sig: FloatArray,
+    x: FloatArray,
+    knot_s: float,
+    inflation: float,
+    rest: NDArray[np.bool_] | None = None,
+) -> float:
+    """The objective :func:`smooth_heading` minimises, in chi-square units, at knots ``x``: the robust
+    cost of both residuals plus the drift prior's ``x^T P x``."""
+    r, _ = evaluate(coef, knots_to_samples(t, x, knot_s))
+    data = float(np.sum(robust_cost(r / np.sqrt(sig * sig * inflation))))
+    P = hm.smoothness_prior(t, knot_s, len(x), rest)
+    return data + float(x @ hm.banded_sym_times(P, x))
 
 
 def viterbi(
