@@ -314,10 +314,10 @@ def test_twist_std_at_the_searchs_limits():
     assert em.twist_std_rad(float("nan")) == 0.0  # axes given, not searched: taken as they are
 
 
-def test_twist_profile_tells_a_flexing_elbow_from_one_that_barely_flexes():
+def test_twist_std_tells_a_flexing_elbow_from_one_that_barely_flexes():
     """Neither recording lets the gyroscopes identify the flexion twist (search gap < 9), but
     elbow_flexion bends the elbow 100 deg, which only the right axis keeps at a constant angle to the
-    pronation axis: its profile gives ~1 deg; arm_raise bends it 5-25 deg: tens of degrees."""
+    pronation axis: its twist std is ~1 deg; arm_raise bends it 5-25 deg: tens of degrees."""
     found = {}
     for motion, seed in (("elbow_flexion", 0), ("arm_raise", 9)):
         rec, _, qu, qf = _run(motion, seed=seed)
@@ -332,7 +332,7 @@ def test_twist_profile_tells_a_flexing_elbow_from_one_that_barely_flexes():
 def test_online_elbow_that_barely_flexes_stays_within_target(seed):
     """arm_raise bends the elbow only 5-25 deg: the motion never identifies the flexion axis' twist
     (search gap ~0), and with the orientation residual trusted as if the axis were right to 3 deg a
-    re-fit's heading went 20-40 deg off (3.03 / 3.84 deg elbow-angle MAE before; 2.46 / 1.43 now)."""
+    re-fit's heading went 20-40 deg off (3.03 / 3.84 deg elbow-angle MAE before; 2.11 / 1.43 now)."""
     rec, tr, qu, qf = _run("arm_raise", seed=seed, online=True)
     su, sf = rec.sensors["upper"], rec.sensors["forearm"]
     corr = OnlineElbowHeadingCorrector(0.02)

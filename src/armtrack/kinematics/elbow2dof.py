@@ -24,12 +24,13 @@ depend on the axes' signs; :func:`estimate_elbow_axes_2dof` leaves the ISB signs
 **The flexion twist's uncertainty.** The orientation residual assumes axes right to 3 deg. Where the
 elbow barely flexes (raising a straight arm) the motion does not identify the twist, yet ``a1 . a2``
 still moves with the few degrees of flexion the gyroscopes cannot see, and a heading fitted to it with
-a wrong axis was 20-40 deg off. Each fit therefore takes the twist's standard deviation from its
-profile likelihood (:func:`_twist_profile`: the axis turned 20 deg either way, carrying cosine and
-heading re-fitted; the refinement before it uses the search's gyro-only gap) and weighs the
-orientation residual with it (:func:`elbow2dof_model.orientation_sigma`), offline and in the online
-filter (``Elbow2DofAxes.twist_std_rad``; 0 for axes given from outside, taken as they are). Where the
-flexion is large the residual ties the twist itself and keeps its weight.
+a wrong axis was 20-40 deg off. Each fit therefore weighs the orientation residual with the twist's
+standard deviation (:func:`elbow2dof_model.orientation_sigma`): during the refinement the one the
+search's gyro-only gap implies; for the result the one the whole fit implies with the heading held at
+the fitted one (:func:`_twist_std_at_fit`: the axis turned 20 deg either way, the carrying cosine
+re-fitted, the rise of the cost), kept in ``Elbow2DofAxes.twist_std_rad`` for the online filter and
+later fits with these axes (0 for axes given from outside, taken as they are). Where the elbow flexes,
+the residual ties the twist itself and keeps its weight.
 
 The search sees a bounded, informative subsample (the most excited 5 s window of each stretch of a long
 recording), and the twist is chosen with a weak zero-mean prior on the relative heading
@@ -155,8 +156,8 @@ class Elbow2DofAxes:
     ``quality`` in [0, 1] is ``1 - rms(gyro residual) / rms(relative rate)`` on the moving samples;
     ``excited`` whether the motion identified the axes (enough motion, a unique twist), with the
     reason in ``message``. ``twist_gap`` is the chi-square gap of the twist search (gyroscopes
-    alone), ``twist_std_rad`` the flexion axis' twist uncertainty from the whole fit (its profile
-    likelihood, :func:`_twist_profile`; 0: axes taken as exact, as for axes given from outside).
+    alone), ``twist_std_rad`` the flexion axis' twist uncertainty from the whole fit, the heading held
+    (:func:`_twist_std_at_fit`; 0: axes taken as exact, as for axes given from outside).
     """
 
     flexion_upper: FloatArray
@@ -353,7 +354,7 @@ def _refit_axis(G: FloatArray, w: FloatArray, prior: FloatArray, old: FloatArray
 def _fit(t, q_u, q_f, gyr_u, gyr_f, dt, axes: Elbow2DofAxes | None):
     """Axes (estimated when ``axes`` is None) and the smoothed heading on the given samples.
 
-    Estimated axes carry the flexion twist's uncertainty (:func:`_twist_profile`); the last smoothing
+    Estimated axes carry the flexion twist's uncertainty (:func:`_twist_std_at_fit`); the last smoothing
     (and, with axes given, the only one) weighs the orientation residual with it
     (:func:`elbow2dof_model.orientation_sigma`)."""
     inflation = max(hm.CORRELATION_TIME_S / dt, 1.0)
@@ -369,8 +370,8 @@ def _fit(t, q_u, q_f, gyr_u, gyr_f, dt, axes: Elbow2DofAxes | None):
         j2 = ex.copy()
         c_axes = 0.0
         rounds = REFINE_ROUNDS
-        # refined with the twist as uncertain as the gyroscopes left it; the profile below adds
-        # what the orientation residual knows
+        # refined with the twist as uncertain as the gyroscopes left it; _twist_std_at_fit below
+        # adds what the orientation residual knows
         twist_std = em.twist_std_rad(gap)
     else:
         j1, j2 = _unit(axes.flexion_upper), _unit(axes.pronation_forearm)
@@ -402,7 +403,7 @@ def _fit(t, q_u, q_f, gyr_u, gyr_f, dt, axes: Elbow2DofAxes | None):
         sig_r = sig if twist_std == 0 else _with_orientation_sigma(sig, q_u, q_f, j1, j2, twist_std, delta)
         knots, delta, wts = em.smooth_heading(t, coef, sig_r, knots, KNOT_S, inflation, rest=rest)
     if axes is None:
-        twist_std = _twist_profile(t, q_u, q_f, w_u, p, sig, inflation, rest, j1, j2, delta, knots, wts)
+        twist_std = _twist_std_at_fit(t, q_u, q_f, w_u, p, sig, inflation, rest, (j1, j2, c_axes), knots, wts)
         sig_r = _with_orientation_sigma(sig, q_u, q_f, j1, j2, twist_std, delta)
         knots, delta, wts = em.smooth_heading(t, coef, sig_r, knots, KNOT_S, inflation, rest=rest)
     r, _ = em.evaluate(coef, delta)
@@ -438,24 +439,30 @@ def _with_orientation_sigma(sig, q_u, q_f, j1, j2, twist_std: float, delta) -> F
     return out
 
 
-def _twist_profile(t, q_u, q_f, w_u, p, sig, inflation, rest, j1, j2, delta, knots, wts) -> float:
-    """Standard deviation (rad) of the fitted flexion axis' twist from everything the fit uses.
+def _twist_std_at_fit(t, q_u, q_f, w_u, p, sig, inflation, rest, axes_fit, knots, wts) -> float:
+    """Standard deviation (rad) of the fitted flexion axis' twist, the heading held at the fit's.
 
     The search's gap (``twist_gap``) sees the gyroscopes alone; the orientation residual also ties the
     twist where the elbow flexes (only the right axis keeps ``a1 . a2`` constant). Here the flexion
     axis is turned :data:`elbow2dof_model.TWIST_SPAN_RAD` either way about the upper band's x, the
-    carrying cosine re-fitted and the heading re-smoothed, and the rise of the robust cost
-    (:func:`elbow2dof_model.heading_cost`, both residuals and the drift prior) gives the std
-    (:func:`elbow2dof_model.twist_std_rad`): the profile likelihood of the twist, the heading free.
+    carrying cosine re-fitted at the fitted heading (``knots``), and the rise of the robust cost
+    (:func:`elbow2dof_model.heading_cost`: both residuals and the drift prior) gives the std
+    (:func:`elbow2dof_model.twist_std_rad`). Holding the heading leaves out the trade-off between
+    twist and heading (a hanging upper arm, planar motion): counted in (the heading re-fitted from the
+    grid for each turn) it took the orientation residual's weight where planar motion needs it to tie
+    the heading (docs/accuracy.md, "Round 12").
     """
-    costs = []
-    for turn in (0.0, -em.TWIST_SPAN_RAD, em.TWIST_SPAN_RAD):
-        j = j1 if turn == 0 else qrotate(quat_from_axis_angle(_BAND_X, turn), j1)
-        a1 = qrotate(q_u, j)
-        c = float(_weighted_median(np.sum(a1 * qrotate(qmult(heading_quat(delta), q_f), j2), axis=1), wts))
-        coef = em.coefficients(a1, qrotate(q_f, j2), w_u, p, c)
-        x, _, _ = em.smooth_heading(t, coef, sig, knots, KNOT_S, inflation, rest=rest)
-        costs.append(em.heading_cost(t, coef, sig, x, KNOT_S, inflation, rest))
+    j1, j2, c_axes = axes_fit
+    q2 = qrotate(q_f, j2)
+    a2 = qrotate(qmult(heading_quat(em.knots_to_samples(t, knots, KNOT_S)), q_f), j2)
+    coef = em.coefficients(qrotate(q_u, j1), q2, w_u, p, c_axes)
+    costs = [em.heading_cost(t, coef, sig, knots, KNOT_S, inflation, rest)]
+    for turn in (-em.TWIST_SPAN_RAD, em.TWIST_SPAN_RAD):
+        a1 = qrotate(q_u, qrotate(quat_from_axis_angle(_BAND_X, turn), j1))
+        c = float(_weighted_median(np.sum(a1 * a2, axis=1), wts))
+        costs.append(
+            em.heading_cost(t, em.coefficients(a1, q2, w_u, p, c), sig, knots, KNOT_S, inflation, rest)
+        )
     return em.twist_std_rad(min(costs[1], costs[2]) - costs[0])
 
 
