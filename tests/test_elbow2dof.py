@@ -302,6 +302,27 @@ def test_online_orientation_sigma_equals_the_model(j1, j2, r_u, r_f, delta, twis
     assert em.twist_sensitivity(a_t, q)[0] >= sens[0] - 1e-12
 
 
+@settings(max_examples=20, deadline=None)
+@given(st.integers(0, 10_000))
+def test_heading_cost_is_what_the_smoother_minimises(seed):
+    """``heading_cost`` (which the flexion twist's std is read from) is the smoother's objective: at
+    the smoother's knots no small step lowers it, and the knots evaluate as the smoother's delta."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, 12.0, 0.2)
+    true = 0.3 * np.sin(0.4 * t) + 0.05 * t
+    coef = rng.normal(size=(len(t), 2, 3))
+    coef[..., 2] = -(coef[..., 0] * np.cos(true)[:, None] + coef[..., 1] * np.sin(true)[:, None])
+    coef[..., 2] += 0.05 * rng.standard_t(2, size=(len(t), 2))  # noise with outliers (the Huber tail)
+    sig = np.full((len(t), 2), 0.05)
+    x0 = np.zeros(len(t) // 2 + 2)
+    x, delta, _ = em.smooth_heading(t, coef, sig, x0, 0.5, 1.0, iterations=60)
+    np.testing.assert_allclose(em.knots_to_samples(t, x, 0.5), delta, atol=1e-12)
+    best = em.heading_cost(t, coef, sig, x, 0.5, 1.0)
+    for _ in range(5):
+        step = 1e-4 * rng.normal(size=len(x))
+        assert em.heading_cost(t, coef, sig, x + step, 0.5, 1.0) >= best - 1e-9 * max(best, 1.0)
+
+
 @given(st.floats(0.0, 1e6), st.floats(0.0, 1e6))
 def test_twist_std_falls_with_the_gap_and_is_capped(a, b):
     lo, hi = sorted((a, b))

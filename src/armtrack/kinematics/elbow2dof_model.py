@@ -238,10 +238,8 @@ def smooth_heading(
     is the robust weight of the gyro residual times that of the orientation residual, in ``[0, 1]``.
     """
     K = len(x0)
-    u = (t - t[0]) / knot_s
-    k0 = np.minimum(np.floor(u).astype(int), K - 2)
+    k0, al = knot_weights(t, K, knot_s)  # al: the weight of knot k0 + 1 in a sample's delta
     k1 = k0 + 1
-    al = u - k0  # the weight of knot k1 in a sample's delta
     bl = 1 - al  # that of knot k0
     w00, w11 = bl**2, al**2  # the normal equations' interpolation weights, fixed over the iterations
     P = hm.smoothness_prior(t, knot_s, K, rest)
@@ -272,11 +270,17 @@ def smooth_heading(
     return x, delta, wts[:, 0] * wts[:, 1]
 
 
+def knot_weights(t: FloatArray, n_knots: int, knot_s: float) -> tuple[NDArray[np.intp], FloatArray]:
+    """Each sample's knot interval ``k0`` (N,) and the weight ``al`` (N,) of knot ``k0 + 1`` in its
+    piecewise-linear value (knots every ``knot_s`` from ``t[0]``; the last interval extends to the end)."""
+    u = (t - t[0]) / knot_s
+    k0 = np.minimum(np.floor(u).astype(int), n_knots - 2)
+    return k0, u - k0
+
+
 def knots_to_samples(t: FloatArray, x: FloatArray, knot_s: float) -> FloatArray:
     """``delta`` (N,) at times ``t`` of the piecewise-linear knots ``x`` (every ``knot_s`` from ``t[0]``)."""
-    u = (t - t[0]) / knot_s
-    k0 = np.minimum(np.floor(u).astype(int), len(x) - 2)
-    al = u - k0
+    k0, al = knot_weights(t, len(x), knot_s)
     return (1 - al) * x[k0] + al * x[k0 + 1]
 
 
