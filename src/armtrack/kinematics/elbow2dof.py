@@ -157,7 +157,10 @@ class Elbow2DofAxes:
     ``excited`` whether the motion identified the axes (enough motion, a unique twist), with the
     reason in ``message``. ``twist_gap`` is the chi-square gap of the twist search (gyroscopes
     alone), ``twist_std_rad`` the flexion axis' twist uncertainty from the whole fit, the heading held
-    (:func:`_twist_std_at_fit`; 0: axes taken as exact, as for axes given from outside).
+    (:func:`_twist_std_at_fit`; 0: axes taken as exact, as for axes given from outside). It weighs
+    the orientation residual; it is not the axis' accuracy: conditional on the fitted heading, it
+    does not see the twist/heading trade-off of a hanging upper arm (there it can be ~1 deg with the
+    twist 60 deg off), which ``excited`` and ``message`` report.
     """
 
     flexion_upper: FloatArray
