@@ -273,7 +273,7 @@ def test_online_sample_coefficients_equal_the_model(j1, j2, r_u, r_f, g_u, g_f, 
     j1, j2 = np.asarray(j1) / np.linalg.norm(j1), np.asarray(j2) / np.linalg.norm(j2)
     q_u, q_f = normalize(np.array([0.3, *r_u])), normalize(np.array([-0.6, *r_f]))
     g_u, g_f = 3.0 * np.asarray(g_u), np.asarray(g_f)
-    coef, sig = _sample_coefficients(*(v.tolist() for v in (q_u, q_f, g_u, g_f, j1, j2)), c)
+    coef, sig, _ = _sample_coefficients(*(v.tolist() for v in (q_u, q_f, g_u, g_f, j1, j2)), c)
     wv = em.world_vectors(q_u[None], q_f[None], g_u[None], g_f[None], j1, j2)
     np.testing.assert_allclose(np.array(coef), em.coefficients(*wv, c)[0], atol=1e-12)
     np.testing.assert_allclose(sig, em.sigmas(g_u[None], g_f[None])[0], atol=1e-12)
@@ -284,14 +284,19 @@ def test_online_sample_coefficients_equal_the_model(j1, j2, r_u, r_f, g_u, g_f, 
 def test_online_orientation_sigma_equals_the_model(j1, j2, r_u, r_f, delta, twist_std):
     """The online filter's plain-float orientation sigma with an uncertain twist equals the model's, and
     the heading-free bound is never below the sensitivity at any heading."""
-    from armtrack.kinematics.elbow2dof import _sample_orientation_sigma
+    from armtrack.kinematics.elbow2dof import _sample_coefficients
 
     j1, j2 = np.asarray(j1) / np.linalg.norm(j1), np.asarray(j2) / np.linalg.norm(j2)
     j_twist = np.cross([1.0, 0.0, 0.0], j1)
     q_u, q_f = normalize(np.array([0.3, *r_u])), normalize(np.array([-0.6, *r_f]))
     a_t, q = qrotate(q_u, j_twist)[None], qrotate(q_f, j2)[None]
     sens = em.twist_sensitivity(a_t, q, np.array([delta]))
-    got = _sample_orientation_sigma(*(v.tolist() for v in (q_u, q_f, j_twist, j2)), delta, twist_std)
+    g = [0.1, 0.2, 0.3]
+    _, sig, tw = _sample_coefficients(
+        q_u.tolist(), q_f.tolist(), g, g, j1.tolist(), j2.tolist(), 0.0, j_twist.tolist()
+    )
+    d = tw[0] * np.cos(delta) + tw[1] * np.sin(delta) + tw[2]  # as the online filter's step
+    got = np.sqrt(sig[1] ** 2 + (d * twist_std) ** 2)
     np.testing.assert_allclose(got, em.orientation_sigma(sens, twist_std)[0], rtol=1e-12)
     # the sensitivity is that of r_o to turning j1 about the band's x: a finite difference
     h = 1e-6

@@ -364,7 +364,7 @@ def _fit(t, q_u, q_f, gyr_u, gyr_f, dt, axes: Elbow2DofAxes | None):
     # both gyroscopes in the world (the forearm's uncorrected), the same in every round
     w_u, p = qrotate(q_u, gyr_u), qrotate(q_f, gyr_f)
     sig = em.sigmas(gyr_u, gyr_f)
-    ex = np.array([1.0, 0.0, 0.0])
+    ex = _BAND_X
     moving = (row_norm(gyr_u) > MOVING_RATE_RAD_S) | (row_norm(gyr_f) > MOVING_RATE_RAD_S)
     moving_s = float(moving.sum()) * dt
     if axes is None:
@@ -381,9 +381,11 @@ def _fit(t, q_u, q_f, gyr_u, gyr_f, dt, axes: Elbow2DofAxes | None):
         c_axes, gap = float(axes.carrying_cos), axes.twist_gap
         rounds = 1
         twist_std = axes.twist_std_rad
-        sig_g = sig if twist_std == 0 else _with_orientation_sigma(sig, q_u, q_f, j1, j2, twist_std, None)
-        coef = em.coefficients(qrotate(q_u, j1), qrotate(q_f, j2), w_u, p, c_axes)
-        delta = _grid_delta_path(t, coef, sig_g, inflation)
+        q2 = qrotate(q_f, j2)
+        coef = em.coefficients(qrotate(q_u, j1), q2, w_u, p, c_axes)
+        delta = _grid_delta_path(
+            t, coef, _with_orientation_sigma(sig, q_u, q2, j1, twist_std, None), inflation
+        )
     t_knots = _knots(t)
     knots = np.interp(t_knots, t, delta)
     rest = hm.rest_mask(t, gyr_u, gyr_f)
@@ -402,12 +404,13 @@ def _fit(t, q_u, q_f, gyr_u, gyr_f, dt, axes: Elbow2DofAxes | None):
             j2 = _refit_axis(G2, w, lam * (np.eye(3) - np.outer(ex, ex)), j2)
             v = np.sum(a1 * qrotate(q_fc, j2), axis=1)
             c_axes = float(_weighted_median(v, wts))
-        coef = em.coefficients(qrotate(q_u, j1), qrotate(q_f, j2), w_u, p, c_axes)
-        sig_r = sig if twist_std == 0 else _with_orientation_sigma(sig, q_u, q_f, j1, j2, twist_std, delta)
+        q2 = qrotate(q_f, j2)
+        coef = em.coefficients(qrotate(q_u, j1), q2, w_u, p, c_axes)
+        sig_r = _with_orientation_sigma(sig, q_u, q2, j1, twist_std, delta)
         knots, delta, wts = em.smooth_heading(t, coef, sig_r, knots, KNOT_S, inflation, rest=rest)
     if axes is None:
-        twist_std = _twist_std_at_fit(t, q_u, q_f, w_u, p, sig, inflation, rest, (j1, j2, c_axes), knots, wts)
-        sig_r = _with_orientation_sigma(sig, q_u, q_f, j1, j2, twist_std, delta)
+        twist_std = _twist_std_at_fit(t, q_u, q2, w_u, p, sig, inflation, rest, j1, coef, knots, delta, wts)
+        sig_r = _with_orientation_sigma(sig, q_u, q2, j1, twist_std, delta)
         knots, delta, wts = em.smooth_heading(t, coef, sig_r, knots, KNOT_S, inflation, rest=rest)
     r, _ = em.evaluate(coef, delta)
     rel = row_norm(qrotate(qmult(heading_quat(delta), q_f), gyr_f) - w_u)
@@ -433,16 +436,19 @@ def _fit(t, q_u, q_f, gyr_u, gyr_f, dt, axes: Elbow2DofAxes | None):
     return out_axes, delta, wts, (t_knots, knots)
 
 
-def _with_orientation_sigma(sig, q_u, q_f, j1, j2, twist_std: float, delta) -> FloatArray:
+def _with_orientation_sigma(sig, q_u, q2, j1, twist_std: float, delta) -> FloatArray:
     """``sig`` (N, 2) with the orientation residual's sigma for a flexion twist uncertain by
-    ``twist_std`` (rad) at heading ``delta`` (N,; None: the bound over headings)."""
+    ``twist_std`` (rad) at heading ``delta`` (N,; None: the bound over headings); ``q2 = R_wf j2``
+    (N, 3, uncorrected forearm). ``sig`` itself where the twist is taken as exact."""
+    if twist_std == 0:
+        return sig
     out = sig.copy()
     a_twist = qrotate(q_u, np.cross(_BAND_X, j1))
-    out[:, 1] = em.orientation_sigma(em.twist_sensitivity(a_twist, qrotate(q_f, j2), delta), twist_std)
+    out[:, 1] = em.orientation_sigma(em.twist_sensitivity(a_twist, q2, delta), twist_std)
     return out
 
 
-def _twist_std_at_fit(t, q_u, q_f, w_u, p, sig, inflation, rest, axes_fit, knots, wts) -> float:
+def _twist_std_at_fit(t, q_u, q2, w_u, p, sig, inflation, rest, j1, coef, knots, delta, wts) -> float:
     """Standard deviation (rad) of the fitted flexion axis' twist, the heading held at the fit's.
 
     The search's gap (``twist_gap``) sees the gyroscopes alone; the orientation residual also ties the
@@ -450,15 +456,13 @@ def _twist_std_at_fit(t, q_u, q_f, w_u, p, sig, inflation, rest, axes_fit, knots
     axis is turned :data:`elbow2dof_model.TWIST_SPAN_RAD` either way about the upper band's x, the
     carrying cosine re-fitted at the fitted heading (``knots``), and the rise of the robust cost
     (:func:`elbow2dof_model.heading_cost`: both residuals and the drift prior) gives the std
-    (:func:`elbow2dof_model.twist_std_rad`). Holding the heading leaves out the trade-off between
+    (:func:`elbow2dof_model.twist_std_rad`). ``coef``, ``knots``, ``delta``: the fit's (``q2 = R_wf j2``,
+    uncorrected). Holding the heading leaves out the trade-off between
     twist and heading (a hanging upper arm, planar motion): counted in (the heading re-fitted from the
     grid for each turn) it took the orientation residual's weight where planar motion needs it to tie
     the heading (docs/accuracy.md, "Round 12").
     """
-    j1, j2, c_axes = axes_fit
-    q2 = qrotate(q_f, j2)
-    a2 = qrotate(qmult(heading_quat(em.knots_to_samples(t, knots, KNOT_S)), q_f), j2)
-    coef = em.coefficients(qrotate(q_u, j1), q2, w_u, p, c_axes)
+    a2 = hm.rotate_heading(q2, delta)  # the forearm's axis, heading-corrected
     costs = [em.heading_cost(t, coef, sig, knots, KNOT_S, inflation, rest)]
     for turn in (-em.TWIST_SPAN_RAD, em.TWIST_SPAN_RAD):
         a1 = qrotate(q_u, qrotate(quat_from_axis_angle(_BAND_X, turn), j1))
@@ -893,11 +897,13 @@ def _rot(q: list[float], v: list[float]) -> tuple[float, float, float]:
     )
 
 
-def _sample_coefficients(q_u, q_f, g_u, g_f, j1, j2, c_axes):
-    """One sample's ``[[A, B, C] of r_g, [A, B, C] of r_o]`` and ``[sigma_g, sigma_o]``.
+def _sample_coefficients(q_u, q_f, g_u, g_f, j1, j2, c_axes, j_twist=None):
+    """One sample's ``[[A, B, C] of r_g, [A, B, C] of r_o]``, ``[sigma_g, sigma_o]`` and, with
+    ``j_twist = x_band x j1``, the ``[A, B, C]`` of the orientation residual's twist sensitivity
+    (``a_twist . Rz(delta) q``; None without ``j_twist``).
 
-    Plain-float twin of :func:`elbow2dof_model.coefficients` / :func:`elbow2dof_model.sigmas` for the
-    online filter (tested equal).
+    Plain-float twin of :func:`elbow2dof_model.coefficients` / :func:`elbow2dof_model.sigmas` /
+    :func:`elbow2dof_model.twist_sensitivity` for the online filter (tested equal).
     """
     a1 = _rot(q_u, j1)
     q = _rot(q_f, j2)
@@ -916,21 +922,11 @@ def _sample_coefficients(q_u, q_f, g_u, g_f, j1, j2, c_axes):
     rate = math.sqrt(g_u[0] ** 2 + g_u[1] ** 2 + g_u[2] ** 2) + math.sqrt(
         g_f[0] ** 2 + g_f[1] ** 2 + g_f[2] ** 2
     )
-    return coef, (em.GYRO_NOISE_RAD_S + em.AXIS_NOISE_RAD * rate, em.ORIENT_NOISE)
-
-
-def _sample_orientation_sigma(q_u, q_f, j_twist, j2, delta: float, twist_std: float) -> float:
-    """One sample's orientation-residual sigma with an uncertain twist at heading ``delta``: plain-float
-    twin of :func:`elbow2dof_model.orientation_sigma` of :func:`elbow2dof_model.twist_sensitivity`
-    (``j_twist = x_band x j1``; tested equal)."""
-    a = _rot(q_u, j_twist)
-    q = _rot(q_f, j2)
-    d = (
-        (a[0] * q[0] + a[1] * q[1]) * math.cos(delta)
-        + (a[1] * q[0] - a[0] * q[1]) * math.sin(delta)
-        + a[2] * q[2]
-    )
-    return math.sqrt(em.ORIENT_NOISE**2 + (d * twist_std) ** 2)
+    twist = None
+    if j_twist is not None:
+        a = _rot(q_u, j_twist)
+        twist = (a[0] * q[0] + a[1] * q[1], a[1] * q[0] - a[0] * q[1], a[2] * q[2])
+    return coef, (em.GYRO_NOISE_RAD_S + em.AXIS_NOISE_RAD * rate, em.ORIENT_NOISE), twist
 
 
 # ------------------------------------------------------------------------------------------------ online
@@ -984,7 +980,7 @@ class OnlineElbowHeadingCorrector(OnlineStage):
         self._axes_id: Elbow2DofAxes | None = None
         self._j1: list[float] = []
         self._j2: list[float] = []
-        self._j_twist: list[float] = []
+        self._j_twist: list[float] | None = None
         self._twist_std = 0.0
         self._axes_watch = hm.AxesMoveWatch()
 
@@ -1091,21 +1087,25 @@ class OnlineElbowHeadingCorrector(OnlineStage):
             self._j2 = _unit(self.axes.pronation_forearm).tolist()
             self._axes_id = self.axes
             self._twist_std = self.axes.twist_std_rad
-            self._j_twist = np.cross(_BAND_X, self._j1).tolist()
+            self._j_twist = np.cross(_BAND_X, self._j1).tolist() if self._twist_std > 0 else None
         self.delta_rad += self._rate * dt
         p00, p01, p11 = hm.predict_drift(self._P, dt, self._rest.at_rest)
         ax = self.axes
-        qu, qf = q_u.tolist(), q_f.tolist()
-        coef, sig = _sample_coefficients(
-            qu, qf, g_u.tolist(), g_f.tolist(), self._j1, self._j2, ax.carrying_cos
+        coef, sig, twist = _sample_coefficients(
+            q_u.tolist(),
+            q_f.tolist(),
+            g_u.tolist(),
+            g_f.tolist(),
+            self._j1,
+            self._j2,
+            ax.carrying_cos,
+            self._j_twist,
         )
-        if self._twist_std > 0:  # the axes' flexion twist is uncertain (module docstring)
-            sig_o = _sample_orientation_sigma(
-                qu, qf, self._j_twist, self._j2, self.delta_rad, self._twist_std
-            )
-            sig = (sig[0], sig_o)
         inflation = max(hm.CORRELATION_TIME_S / dt, 1.0)
         c, s = math.cos(self.delta_rad), math.sin(self.delta_rad)
+        if twist is not None:  # the axes' flexion twist is uncertain (module docstring)
+            d = twist[0] * c + twist[1] * s + twist[2]
+            sig = (sig[0], math.sqrt(sig[1] ** 2 + (d * self._twist_std) ** 2))
         for k in range(2):
             ck = coef[k]
             r = ck[0] * c + ck[1] * s + ck[2]
