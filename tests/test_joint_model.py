@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from armtrack.core.quat import quat_from_axis_angle
+from armtrack.kinematics import axis as axis_module
 from armtrack.kinematics import elbow2dof_model as em
 from armtrack.kinematics.elbow2dof import correct_heading_elbow_offline
 from armtrack.kinematics.joint_model import PARALLEL_AXES_COS, correct_heading_elbow_or_hinge
@@ -162,18 +164,23 @@ def _mae(res, name, truth_rad):
     return float(np.mean(np.abs(res.columns[name] - np.degrees(truth_rad))))
 
 
-def test_a_real_elbow_without_pronation_is_not_turned_half_round_by_the_hinge():
+@pytest.mark.parametrize("range_test", [True, False])
+def test_a_real_elbow_without_pronation_is_not_turned_half_round_by_the_hinge(monkeypatch, range_test):
     """A real elbow flexed in the sagittal plane without pronation (``report_planar``): the 2-DoF axes
     are identified and explain the motion, the pronation axis never turns, so the hinge is compared;
-    its horizontal axis also fits the heading 180 deg away, which it took here (elbow angle 92.5 deg
-    off): the 2-DoF result is kept where the hinge heading disagrees with it (0.58 deg)."""
+    its horizontal axis also fits the heading 180 deg away. The elbow's range of motion now gives the
+    hinge its sign (``axis.range_sign``); without it the hinge took the mirror here (elbow angle
+    92.5 deg off), and the 2-DoF result is kept where the hinge heading disagrees with it (0.58 deg):
+    the guard for motions the range test cannot decide (an upper arm raised little)."""
+    if not range_test:
+        monkeypatch.setattr(axis_module, "range_sign", lambda *args: 0)
     rec, truth = simulate("report_planar", 60.0, seed=4, config=TWISTED_BANDS)
     for sensor in rec.sensors.values():
         sensor.quat_wxyz = None
     res = process_recording(rec, "default")
     assert _mae(res, "elbow_angle_deg", truth.elbow_angle_rad) < 2.0
     assert res.meta["heading_correction"] == "elbow"
-    assert any("deg from it" in n for n in res.notes), res.notes
+    assert any("deg from it" in n for n in res.notes) is not range_test, res.notes
 
 
 def _reach_without_pronation(seconds, rng):

@@ -41,6 +41,7 @@ from numpy.typing import ArrayLike, NDArray
 from armtrack.core.arrays import check_series as _check_rates
 from armtrack.core.arrays import row_norm
 from armtrack.core.quat import qrotate
+from armtrack.kinematics.elbow_range import hinge_across_bands, range_verdict
 from armtrack.kinematics.joint_centre import estimate_joint_centre, joint_centre_acceleration
 
 FloatArray = NDArray[np.float64]
@@ -194,13 +195,19 @@ def fix_axis_signs(
     accelerometers (and ``dt_s``) given, the joint centre's specific force, one physical vector seen
     from both sensors (:mod:`armtrack.kinematics.joint_centre`), is scored the same way on its
     horizontal part, which a heading flip reverses. The sign kept is the one with the smaller product
-    of the scores' ratios (each test's evidence counted once, scale-free).
+    of the scores' ratios (each test's evidence counted once, scale-free). Before those two, where the
+    axis lies across both bands' x (an elbow with Myo-like bands) and ``dt_s`` is given, the elbow's
+    range of motion decides when it can (:func:`range_sign`): the wrong sign bends the elbow past the
+    upper arm when the arm is raised.
     """
     q_u = np.asarray(q_world_from_upper, dtype=float)
     q_f = np.asarray(q_world_from_forearm, dtype=float)
     decisive, zz_sum = _vertical_sign_test(j_upper, j_forearm, q_u, q_f)
     if decisive or gyr_upper_rad_s is None or gyr_forearm_rad_s is None:
         return (j_upper, -j_forearm) if zz_sum < 0 else (j_upper, j_forearm)
+    by_range = range_sign(j_upper, j_forearm, q_u, q_f, dt_s)
+    if by_range:
+        return (j_upper, j_forearm) if by_range > 0 else (j_upper, -j_forearm)
     rates_accs = (gyr_upper_rad_s, gyr_forearm_rad_s, acc_upper_m_s2, acc_forearm_m_s2, dt_s)
     evidence = sum(horizontal_sign_evidence(j_upper, j_forearm, q_u, q_f, *rates_accs))
     return (j_upper, j_forearm) if evidence <= 0 else (j_upper, -j_forearm)
@@ -230,14 +237,40 @@ def horizontal_sign_undecided(
     """Whether the relative sign of ``j_forearm`` is a horizontal axis's guess rather than a
     decision: the vertical test does not decide it and the two horizontal tests
     (:func:`horizontal_sign_evidence`) favour it by less than :data:`SIGN_DECIDED_RATIO` (the product
-    of their score ratios)."""
+    of their score ratios), and the elbow's range of motion does not decide it (:func:`range_sign`)."""
     q_u = np.asarray(q_world_from_upper, dtype=float)
     q_f = np.asarray(q_world_from_forearm, dtype=float)
-    if _vertical_sign_test(j_upper, j_forearm, q_u, q_f)[0]:
+    if _vertical_sign_test(j_upper, j_forearm, q_u, q_f)[0] or range_sign(j_upper, j_forearm, q_u, q_f, dt_s):
         return False
     rates_accs = (gyr_upper_rad_s, gyr_forearm_rad_s, acc_upper_m_s2, acc_forearm_m_s2, dt_s)
     evidence = sum(horizontal_sign_evidence(j_upper, j_forearm, q_u, q_f, *rates_accs))
     return evidence > -math.log(SIGN_DECIDED_RATIO)
+
+
+#: Samples where both world axes lie at least 30 deg from the vertical enter the range test (there
+#: the heading that aligns them is well defined).
+RANGE_MIN_HORIZONTAL = 0.5
+
+
+def range_sign(
+    j_upper: FloatArray, j_forearm: FloatArray, q_u: FloatArray, q_f: FloatArray, dt_s: float | None
+) -> int:
+    """The elbow's range of motion on a hinge axis's relative sign
+    (:func:`armtrack.kinematics.elbow_range.range_verdict`): ``+1`` keeps ``j_forearm``, ``-1`` flips
+    it, ``0`` cannot tell, or the test does not apply (the axis not across both bands' x:
+    :func:`~armtrack.kinematics.elbow_range.hinge_across_bands`; no ``dt_s``). Each sample's heading
+    is the one that aligns the two world axes (``q_*`` (N, 4), ``dt_s`` their step)."""
+    if dt_s is None or not hinge_across_bands(j_upper, j_forearm):
+        return 0
+    a_u = qrotate(q_u, j_upper)
+    a_f = qrotate(q_f, j_forearm)
+    ok = (np.hypot(a_u[:, 0], a_u[:, 1]) > RANGE_MIN_HORIZONTAL) & (
+        np.hypot(a_f[:, 0], a_f[:, 1]) > RANGE_MIN_HORIZONTAL
+    )
+    if not ok.any():
+        return 0
+    d = np.arctan2(a_u[ok, 1], a_u[ok, 0]) - np.arctan2(a_f[ok, 1], a_f[ok, 0])
+    return range_verdict(float(ok.sum()) * dt_s, q_u[ok], q_f[ok], d, j_upper)
 
 
 #: A horizontal axis's relative sign counts as decided when the sign tests' score ratios favour it by

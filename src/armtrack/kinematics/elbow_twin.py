@@ -36,6 +36,11 @@ with the upper arm still: gyroscope costs 81.3 / 71.6 for the right twin, joint-
 36.5 / 35.8). Where the accelerations lean to the fit, however weakly, the gyroscopes do not
 overturn it (a noisy recording's online re-fit: gyroscope costs 83.4 / 70.7, joint-centre 143.8 /
 248.2, the fit right).
+
+Before the accelerations, the elbow's range of motion decides where it can
+(:mod:`armtrack.kinematics.elbow_range`, :attr:`TwinCosts.by_range`): with the upper arm raised, the
+twin bends the elbow past the upper arm. It needs no joint-centre fit, so it also decides where the
+elbow hardly accelerates (the upper arm held still).
 """
 
 from __future__ import annotations
@@ -50,6 +55,7 @@ from armtrack.core.quat import qrotate
 from armtrack.kinematics import elbow2dof_model as em
 from armtrack.kinematics import heading_model as hm
 from armtrack.kinematics.axis import moving_mask
+from armtrack.kinematics.elbow_range import bands_along_limb, range_verdict
 from armtrack.kinematics.joint_centre import estimate_joint_centre, point_specific_force
 
 FloatArray = NDArray[np.float64]
@@ -86,6 +92,9 @@ class TwinCosts:
     acc_keep: float
     acc_twin: float
     by_gyro: bool = False
+    #: The elbow's range of motion (:func:`armtrack.kinematics.elbow_range.range_verdict`): +1 rules
+    #: out the twin, -1 rules out "keep", 0 cannot tell. It decides where the gyroscopes alone do not.
+    by_range: int = 0
 
     @property
     def decided(self) -> bool:
@@ -97,7 +106,10 @@ class TwinCosts:
         """Whether the test decided for the twin: by the gyroscope costs alone where they are decisive
         (:attr:`by_gyro`); else by the joint-centre costs where they decide either way (module
         docstring), and where they do not and do not lean to the fit, by the gyroscope costs; by at
-        least :data:`MIN_GAP`."""
+        least :data:`MIN_GAP`. The range of motion decides before the accelerations (module
+        docstring)."""
+        if not self.by_gyro and self.by_range:
+            return self.by_range < 0
         if not self.decided:
             return False
         if not self.by_gyro:
@@ -115,7 +127,10 @@ class TwinCosts:
     def keep_wins(self) -> bool:
         """Whether the test decided for "keep" on evidence: by the gyroscope costs where they are
         decisive alone, else by the joint-centre costs. Not by a gyroscope preference for "keep"
-        outside that regime: their bias is towards the fit, so it is expected whichever is right."""
+        outside that regime: their bias is towards the fit, so it is expected whichever is right. The
+        range of motion decides before the accelerations."""
+        if not self.by_gyro and self.by_range:
+            return self.by_range > 0
         if not self.decided:
             return False
         if self.by_gyro:
@@ -178,9 +193,12 @@ def hypothesis_costs(
     if abs(g_twin - g_keep) > k2 * len(sel):
         # each sample's joint-centre cost is capped at k2: the accelerations cannot change the verdict
         return TwinCosts(g_keep, g_twin, 0.0, 0.0, by_gyro=True)
+    by_range = 0
+    if bands_along_limb(j1, j2):
+        by_range = range_verdict(float(t[cand[-1]] - t[cand[0]]), q_u[cand], q_f[cand], delta[cand], j1)
     jc = estimate_joint_centre(acc_u, gyr_u, acc_f, gyr_f, median_step(t), candidates=cand)
     if not np.isfinite(jc.residual_rms_m_s2):
-        return TwinCosts(g_keep, g_twin, nan, nan)
+        return TwinCosts(g_keep, g_twin, nan, nan, by_range=by_range)
     b_u = qrotate(q_u[sel], _joint_acc(acc_u, gyr_u, t, jc.r_upper, sel))
     b_f = qrotate(q_f[sel], _joint_acc(acc_f, gyr_f, t, jc.r_forearm, sel))
 
@@ -190,7 +208,7 @@ def hypothesis_costs(
         ey = b_u[:, 1] - (si * b_f[:, 0] + co * b_f[:, 1])
         return float(np.minimum((ex * ex + ey * ey) / hm.JOINT_ACC_NOISE_M_S2**2, k2).sum())
 
-    return TwinCosts(g_keep, g_twin, acc(d), acc(d + np.pi))
+    return TwinCosts(g_keep, g_twin, acc(d), acc(d + np.pi), by_range=by_range)
 
 
 def _joint_acc(

@@ -1,0 +1,125 @@
+"""The elbow's range of motion as evidence between a heading and its mirror twin.
+
+Conventions as :mod:`armtrack.kinematics.elbow_twin`: ``q_world_from_*`` (N, 4) scalar first,
+``delta`` (rad) the heading applied to the forearm (``heading_quat(delta) * q_world_from_forearm``),
+``j1`` the flexion axis (upper band frame), ``j2`` the pronation axis (forearm band frame); band +x
+along the limb (the Myo convention, :doc:`conventions`), on both bands the same way.
+
+In motion about one horizontal world axis the mirror twin (``delta + pi``) turns the forearm half a
+turn about the vertical. Its flexion is not the true one: with the humerus elevated by ``phi`` in
+the plane of motion (towards its front, where the elbow bends) and the elbow flexed by ``theta``,
+the twin's signed angle from the upper band's x to the forearm band's x about the flexion axis is
+``-(2 phi + theta)``: the elbow bent the other way, by twice the elevation more. A forearm raised with
+the upper arm soon goes past what an elbow can do (``2 phi + theta`` above ~160 deg: the forearm
+through the upper arm), while the true angle stays in the joint's range. It decides where neither the
+gyroscopes nor the joint-centre accelerations can: a forearm curled under a still, raised upper arm
+(a review's 48 simulated recordings, elevation 15-40 deg, flexion 5-120 deg: offline 23 -> 7 over
+2 deg of elbow-angle error). With the upper arm raised less than ~25 deg the twin stays inside the
+range and the test cannot tell.
+
+:func:`range_verdict` measures, for each hypothesis, how long its signed flexion lies outside
+``[-ELBOW_HYPEREXTENSION_RAD, ELBOW_FLEXION_MAX_RAD]`` (for the better of the flexion axis's two
+signs: the fitted axis's sign is arbitrary), and decides for the one inside when the other is
+outside for at least :data:`MIN_OUTSIDE_S`. It needs the bands' x along the limb, which the fitted
+axes show (:func:`bands_along_limb`): the flexion axis across the upper band's x, the pronation axis
+along the forearm band's x. Elsewhere (IMUs placed any way on a mechanical hinge) it does not decide.
+A band worn the other way round on one segment only (x proximal on one, distal on the other) turns
+the measured flexion by half a turn and defeats the test; that mounting also turns the report's
+arm-vector angle and the default mounting the online path assumes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from armtrack.core.quat import qrotate
+
+FloatArray = NDArray[np.float64]
+
+#: Largest hyperextension (rad) of the measured flexion: lax elbows reach 10-15 deg; the margin covers
+#: the bands' tilt on the limb (a band on the conical forearm, ~5 deg) and soft-tissue motion.
+ELBOW_HYPEREXTENSION_RAD = float(np.deg2rad(25.0))
+#: Largest flexion (rad): passive flexion stops at 145-160 deg where forearm and upper arm meet.
+ELBOW_FLEXION_MAX_RAD = float(np.deg2rad(165.0))
+#: A hypothesis is impossible when its flexion is outside the range for this long (s; a brief
+#: excursion is a fast move's soft-tissue swing or an orientation error) ...
+MIN_OUTSIDE_S = 0.5
+#: ... and the other hypothesis is outside for at most this fraction of that time.
+OTHER_OUTSIDE_RATIO = 0.1
+#: Largest angle (rad) between a band's x and the limb's long axis the fitted axes may show for the
+#: test to apply (the flexion axis within this of perpendicular to the upper band's x, the pronation
+#: axis within this of the forearm band's x).
+BAND_ALONG_LIMB_RAD = float(np.deg2rad(30.0))
+
+_X = np.array([1.0, 0.0, 0.0])
+
+
+def _x_cos(j: FloatArray) -> float:
+    """``|cos|`` of the angle between an axis (band frame) and the band's x."""
+    v = np.asarray(j, dtype=float)
+    return abs(float(v[0])) / float(np.linalg.norm(v))
+
+
+def bands_along_limb(j1: FloatArray, j2: FloatArray) -> bool:
+    """Whether 2-DoF axes show both bands' x along the limb (:data:`BAND_ALONG_LIMB_RAD`): the
+    flexion axis ``j1`` across the upper band's x, the pronation axis ``j2`` along the forearm's."""
+    return _x_cos(j1) <= float(np.sin(BAND_ALONG_LIMB_RAD)) and _x_cos(j2) >= float(
+        np.cos(BAND_ALONG_LIMB_RAD)
+    )
+
+
+def hinge_across_bands(j_u: FloatArray, j_f: FloatArray) -> bool:
+    """Whether a hinge axis (in each band's frame) lies across both bands' x, as an elbow's flexion
+    axis does with the bands along the limb (:data:`BAND_ALONG_LIMB_RAD`)."""
+    s = float(np.sin(BAND_ALONG_LIMB_RAD))
+    return _x_cos(j_u) <= s and _x_cos(j_f) <= s
+
+
+def signed_flexion_rad(q_u: FloatArray, q_f: FloatArray, delta: FloatArray, j1: FloatArray) -> FloatArray:
+    """Signed angle (rad, (N,), ``(-pi, pi]``) from the upper band's x to the heading-corrected forearm
+    band's x about the flexion axis (both projected on the plane normal to it, which removes the
+    carrying angle); positive about ``+j1``."""
+    xu = qrotate(q_u, _X)
+    xf = qrotate(q_f, _X)
+    a = qrotate(q_u, np.asarray(j1, dtype=float) / np.linalg.norm(j1))
+    c, s = np.cos(delta), np.sin(delta)
+    xf = np.stack([c * xf[:, 0] - s * xf[:, 1], s * xf[:, 0] + c * xf[:, 1], xf[:, 2]], axis=1)
+    pu = xu - np.sum(xu * a, axis=1)[:, None] * a
+    pf = xf - np.sum(xf * a, axis=1)[:, None] * a
+    return np.arctan2(np.sum(np.cross(pu, pf) * a, axis=1), np.sum(pu * pf, axis=1))
+
+
+def outside_fraction(theta: FloatArray) -> float:
+    """Fraction of the samples outside the elbow's range, for the better sign of the flexion axis."""
+    if len(theta) == 0:
+        return 0.0
+    out = [
+        float(np.mean((s * theta > ELBOW_FLEXION_MAX_RAD) | (s * theta < -ELBOW_HYPEREXTENSION_RAD)))
+        for s in (1.0, -1.0)
+    ]
+    return min(out)
+
+
+def range_verdict(
+    duration_s: float,
+    q_u: FloatArray,
+    q_f: FloatArray,
+    delta: FloatArray,
+    j1: FloatArray,
+) -> int:
+    """``+1`` when the range of motion rules out the twin ``delta + pi`` (keep), ``-1`` when it rules
+    out ``delta`` (take the twin), ``0`` when it cannot tell (module docstring). The caller checks
+    that the test applies (:func:`bands_along_limb`, :func:`hinge_across_bands`).
+
+    The samples (``q_*`` (N, 4), ``delta`` (N,)) are spread evenly over ``duration_s`` seconds.
+    """
+    if len(delta) == 0:
+        return 0
+    keep = outside_fraction(signed_flexion_rad(q_u, q_f, delta, j1)) * duration_s
+    twin = outside_fraction(signed_flexion_rad(q_u, q_f, delta + np.pi, j1)) * duration_s
+    if keep >= MIN_OUTSIDE_S and twin <= OTHER_OUTSIDE_RATIO * keep:
+        return -1
+    if twin >= MIN_OUTSIDE_S and keep <= OTHER_OUTSIDE_RATIO * twin:
+        return 1
+    return 0
