@@ -93,6 +93,38 @@ def test_with_the_upper_arm_hanging_the_twin_is_a_mirror_and_there_is_no_verdict
     assert er.range_verdict(10.0, q_u, q_f, np.zeros(n), j1) == 0
 
 
+def test_the_prior_prefers_the_hypothesis_that_bends_the_elbow_less():
+    """A tie-break: the twin bends the elbow 2 phi more (phi = 30 deg here); nothing with the upper
+    arm hanging, where the two bend it alike."""
+    q_u, q_f, j1 = _planar_curl(30.0)
+    n = len(q_u)
+    assert er.flexion_prior(q_u, q_f, np.zeros(n), j1) == 1
+    assert er.flexion_prior(q_u, q_f, np.full(n, np.pi), j1) == -1
+    assert er.flexion_prior(q_u, q_f, np.zeros(n), -j1) == 1  # the axis's sign is free
+    q_u, q_f, j1 = _planar_curl(0.0)
+    assert er.flexion_prior(q_u, q_f, np.zeros(n), j1) == 0
+    q_u, q_f, j1 = _planar_curl(np.rad2deg(er.PRIOR_FLEXION_GAP_RAD) / 2 - 1.0)  # twin 2 deg within the gap
+    assert er.flexion_prior(q_u, q_f, np.full(n, np.pi), j1) == 0
+
+
+def test_online_with_twisted_bands_the_first_side_is_the_one_that_bends_the_elbow_less():
+    """The report's sagittal lifts, the bands twisted -0.08 / 1.6 rad: the first re-fits, which no test
+    decides yet, took the heading prior's side, the twin (elbow angle 49 deg off over the first 15 s,
+    13.1 over the minute); the tie-break takes the side that bends the elbow less."""
+    cfg = (
+        SimConfig()
+        .with_sensors(soft_tissue_deg=0.0)
+        .with_geometry(upper_twist_rad=-0.08, forearm_twist_rad=1.6)
+    )
+    rec, truth = simulate("report_planar", 60.0, seed=1014, config=cfg)
+    for sensor in rec.sensors.values():
+        sensor.quat_wxyz = None
+    res = process_recording(rec, online=True)
+    err = np.abs(res.columns["elbow_angle_deg"] - np.degrees(truth.elbow_angle_rad))
+    assert np.mean(err[rec.t < 15.0]) < 10.0
+    assert np.mean(err) < 3.0
+
+
 def test_a_brief_excursion_decides_nothing():
     """Outside the range for less than MIN_OUTSIDE_S in all: no verdict."""
     q_u, q_f, j1 = _planar_curl(30.0)

@@ -9,8 +9,12 @@ from armtrack.core.quat import quat_from_axis_angle
 from armtrack.kinematics import axis as axis_module
 from armtrack.kinematics import elbow2dof_model as em
 from armtrack.kinematics.elbow2dof import correct_heading_elbow_offline
-from armtrack.kinematics.joint_model import PARALLEL_AXES_COS, correct_heading_elbow_or_hinge
-from armtrack.pipeline.process import process_recording
+from armtrack.kinematics.joint_model import (
+    HINGE_UNOBSERVED_INFORMATION_RAD_S,
+    PARALLEL_AXES_COS,
+    correct_heading_elbow_or_hinge,
+)
+from armtrack.pipeline.process import _orientations, process_recording
 from armtrack.sources.simulator import SimConfig, simulate
 from armtrack.sources.simulator import motions as M
 from test_heading_synth import make, rel_error_deg
@@ -214,3 +218,45 @@ def test_the_hinge_refining_a_2dof_result_keeps_its_axes_for_the_calibration(mon
     assert res.calibration.quality["axes_source"].startswith("heading corrector")
     assert _mae(res, "elbow_angle_deg", truth.elbow_angle_rad) < 1.0
     assert _mae(res, "elbow_flexion_deg", truth.elbow_flexion_rad) < 1.0
+
+
+def _biceps_curls(seconds, rng):
+    """Curls with the upper arm hanging still: the elbow 90-140 deg and back to 0-15, no pronation."""
+    start = M.rest_pose(rng)
+    seq = M.PoseSequence(start).hold(M.REST_START_S)
+    while seq.t < seconds:
+        seq.move({"elbow_flexion": M._u(rng, 90.0, 140.0)}, M._u(rng, 0.8, 1.6))
+        seq.hold(M._u(rng, 0.05, 0.4))
+        seq.move({"elbow_flexion": M._u(rng, 0.0, 15.0)}, M._u(rng, 0.8, 1.6))
+        seq.hold(M._u(rng, 0.05, 0.4))
+    return seq.build()
+
+
+@pytest.mark.parametrize(
+    ("seed", "seconds", "config"),
+    [
+        (419, 60.0, SimConfig().with_geometry(upper_twist_rad=0.4, forearm_twist_rad=0.4)),
+        (
+            594,
+            30.0,
+            SimConfig().with_sensors(soft_tissue_deg=4.0).with_geometry(carrying_rad=np.deg2rad(22.0)),
+        ),
+    ],
+)
+def test_biceps_curls_with_a_still_upper_arm_keep_the_2dof_result(monkeypatch, seed, seconds, config):
+    """The upper arm does not turn, so the hinge's axis in its frame is not observed (information
+    below ``HINGE_UNOBSERVED_INFORMATION_RAD_S``) and the hinge heading that aligns it is arbitrary
+    (145-161 deg off here, the elbow angle 20.1 / 21.2 deg off): it is not taken on its residual."""
+    monkeypatch.setitem(M.MOTIONS, "biceps_curls", _biceps_curls)
+    rec, truth = simulate("biceps_curls", seconds, seed=seed, config=config)
+    for sensor in rec.sensors.values():
+        sensor.quat_wxyz = None
+    su, sf = rec.sensors["upper"], rec.sensors["forearm"]
+    quats, _ = _orientations(rec, "default", False, "vqf")
+    r = correct_heading_elbow_or_hinge(
+        rec.t, quats["upper"], quats["forearm"], su.gyr_rad_s, sf.gyr_rad_s, su.acc_m_s2, sf.acc_m_s2
+    )
+    assert r.hinge_axes is not None and r.hinge_axes.information_rad_s < HINGE_UNOBSERVED_INFORMATION_RAD_S
+    assert r.model == "elbow"
+    res = process_recording(rec, "default")
+    assert _mae(res, "elbow_angle_deg", truth.elbow_angle_rad) < 2.0

@@ -54,10 +54,13 @@ window). A re-fit whose window did not identify the axes (a long rest, motion th
 forearm) keeps the axes it has, unless they leave far more of the window's relative rate unexplained
 than the re-fit does (:data:`KEEP_UNEXPLAINED_RATIO`: then the data contradict them). Each fit, offline
 and online, is checked against its mirror twin (``delta + pi``, the carrying cosine negated), which
-fits the gyroscopes as well in planar motion, by the joint centre's acceleration
-(:mod:`armtrack.kinematics.elbow_twin`); online, a re-fit that test leaves undecided keeps the side
-the running heading is on (:meth:`OnlineElbowHeadingCorrector._resolve_twin`). Until the first
-estimate the output is uncorrected.
+fits the gyroscopes as well in planar motion, by the elbow's range of motion and the joint centre's
+acceleration (:mod:`armtrack.kinematics.elbow_twin`); online, a re-fit those tests leave undecided
+keeps the side the running heading is on (:meth:`OnlineElbowHeadingCorrector._resolve_twin`). Where
+there is no running heading (offline, and online before the correction starts) an undecided fit takes
+the side that bends the elbow less (:func:`armtrack.kinematics.elbow_range.flexion_prior`), not the
+heading prior's, which with the bands at any twist on the arm is a coin. Until the first estimate the
+output is uncorrected.
 """
 
 from __future__ import annotations
@@ -76,6 +79,7 @@ from armtrack.core.quat import heading_quat, qconj, qmult, qrotate, quat_from_ax
 from armtrack.estimation.vqf_estimator import offline_orientation
 from armtrack.kinematics import elbow2dof_model as em
 from armtrack.kinematics import heading_model as hm
+from armtrack.kinematics.elbow_range import bands_along_limb, flexion_prior
 from armtrack.kinematics.elbow_twin import hypothesis_costs
 from armtrack.kinematics.online_stage import OnlineStage, check_sample
 
@@ -134,6 +138,8 @@ DELTA_PRIOR_STD_RAD = np.pi / math.sqrt(3.0)
 SLIDE_BLOCK_S = 60.0
 #: Offline, the shortest part (s) a recording is split into at a slide (enough motion to fit its axes).
 MIN_PART_S = 30.0
+#: The smaller-flexion tie-break looks at at most this many samples, spread over the recording.
+PRIOR_SAMPLES = 6000
 
 ONLINE_SCHEDULE_S = (1.5, 3.0, 6.0, 12.0, 24.0, 48.0, 96.0)
 #: Online, a re-fit whose window does not identify the axes keeps the ones in use unless their
@@ -846,11 +852,25 @@ def _correct_offline(
 
 
 def _resolve_twin(t, q_u, q_f, gyr_u, gyr_f, acc: Accelerations, delta: FloatArray, axes: Elbow2DofAxes):
-    """``(delta, axes)``, or their mirror twin (:func:`_mirror`) when the joint-centre accelerations
-    say so (:func:`_twin_costs`)."""
-    if _twin_costs(t, q_u, q_f, gyr_u, gyr_f, acc, delta, axes).twin_wins:
+    """``(delta, axes)``, or their mirror twin (:func:`_mirror`) when the tests say so
+    (:func:`_twin_costs`), or, where they decide neither way, when it bends the elbow less
+    (:func:`_prior_prefers_twin`)."""
+    costs = _twin_costs(t, q_u, q_f, gyr_u, gyr_f, acc, delta, axes)
+    if costs.twin_wins or (not costs.keep_wins and _prior_prefers_twin(q_u, q_f, delta, axes)):
         return _mirror(delta, axes)
     return delta, axes
+
+
+def _prior_prefers_twin(q_u: FloatArray, q_f: FloatArray, delta: FloatArray, axes: Elbow2DofAxes) -> bool:
+    """Whether the smaller-flexion tie-break (:func:`armtrack.kinematics.elbow_range.flexion_prior`)
+    prefers the twin, on at most :data:`PRIOR_SAMPLES` samples spread over ``q_*`` (N, 4); only where
+    the axes show the bands along the limb. It replaces the heading prior's side, a guess where the
+    bands sit at any twist."""
+    j1, j2 = _unit(axes.flexion_upper), _unit(axes.pronation_forearm)
+    if len(delta) == 0 or not bands_along_limb(j1, j2):
+        return False
+    idx = np.linspace(0, len(delta) - 1, min(len(delta), PRIOR_SAMPLES)).astype(int)
+    return flexion_prior(q_u[idx], q_f[idx], delta[idx], j1) < 0
 
 
 def _mirror(delta: FloatArray, axes: Elbow2DofAxes) -> tuple[FloatArray, Elbow2DofAxes]:
@@ -1042,10 +1062,17 @@ class OnlineElbowHeadingCorrector(OnlineStage):
         the side the running filter is on is kept: a re-fit that lands half a turn from the running
         heading has only the search's weak heading prior for that side, while the running heading
         carries the earlier re-fits' decisions and the filter's tracking since. Before the first
-        correction (no running heading) an undecided re-fit is kept as fitted."""
+        correction (no running heading) an undecided re-fit takes the side that bends the elbow less
+        (:func:`_prior_prefers_twin`)."""
         costs = _twin_costs_causal(t, *cols, acc, delta, axes)
-        flipped = self.initialized and hm.heading_gap_rad(float(delta[-1]), self.delta_rad) > 0.5 * np.pi
-        if costs.twin_wins or (flipped and not costs.keep_wins):
+        if costs.twin_wins:
+            return _mirror(delta, axes)
+        if costs.keep_wins:
+            return delta, axes
+        if self.initialized:
+            if hm.heading_gap_rad(float(delta[-1]), self.delta_rad) > 0.5 * np.pi:
+                return _mirror(delta, axes)
+        elif _prior_prefers_twin(cols[0], cols[1], delta, axes):
             return _mirror(delta, axes)
         return delta, axes
 

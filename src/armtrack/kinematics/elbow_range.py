@@ -26,6 +26,9 @@ along the forearm band's x. Elsewhere (IMUs placed any way on a mechanical hinge
 A band worn the other way round on one segment only (x proximal on one, distal on the other) turns
 the measured flexion by half a turn and defeats the test; that mounting also turns the report's
 arm-vector angle and the default mounting the online path assumes.
+
+:func:`flexion_prior` is a tie-break for where no test decides: the twin bends the elbow ``2 phi``
+more, and in planar motion the upper arm is mostly raised towards the side the elbow bends to.
 """
 
 from __future__ import annotations
@@ -51,6 +54,10 @@ OTHER_OUTSIDE_RATIO = 0.1
 #: test to apply (the flexion axis within this of perpendicular to the upper band's x, the pronation
 #: axis within this of the forearm band's x).
 BAND_ALONG_LIMB_RAD = float(np.deg2rad(30.0))
+#: The smaller-flexion prior decides only when the two hypotheses' mean flexions differ by this much
+#: (rad): the twin bends ``2 phi`` more, so an upper arm raised at least 10 deg towards the side the
+#: elbow bends to.
+PRIOR_FLEXION_GAP_RAD = float(np.deg2rad(20.0))
 
 _X = np.array([1.0, 0.0, 0.0])
 
@@ -90,15 +97,16 @@ def signed_flexion_rad(q_u: FloatArray, q_f: FloatArray, delta: FloatArray, j1: 
     return np.arctan2(np.sum(np.cross(pu, pf) * a, axis=1), np.sum(pu * pf, axis=1))
 
 
+def _inside(v: FloatArray) -> FloatArray:
+    """Whether each flexion (rad) lies in the elbow's range."""
+    return (v <= ELBOW_FLEXION_MAX_RAD) & (v >= -ELBOW_HYPEREXTENSION_RAD)
+
+
 def outside_fraction(theta: FloatArray) -> float:
     """Fraction of the samples outside the elbow's range, for the better sign of the flexion axis."""
     if len(theta) == 0:
         return 0.0
-    out = [
-        float(np.mean((s * theta > ELBOW_FLEXION_MAX_RAD) | (s * theta < -ELBOW_HYPEREXTENSION_RAD)))
-        for s in (1.0, -1.0)
-    ]
-    return min(out)
+    return 1.0 - max(float(np.mean(_inside(s * theta))) for s in (1.0, -1.0))
 
 
 def range_verdict(
@@ -121,5 +129,38 @@ def range_verdict(
     if keep >= MIN_OUTSIDE_S and twin <= OTHER_OUTSIDE_RATIO * keep:
         return -1
     if twin >= MIN_OUTSIDE_S and keep <= OTHER_OUTSIDE_RATIO * twin:
+        return 1
+    return 0
+
+
+def _mean_flexion(theta: FloatArray) -> float:
+    """Mean flexion (rad) for the flexion axis's sign that puts more samples in the range (ties: the
+    one that makes the median positive), unwrapped to ``[-pi/2, 3 pi/2)`` so that a flexion past the
+    upper arm counts as more than half a turn, not as a hyperextension."""
+    med = 1.0 if float(np.median(theta)) >= 0.0 else -1.0
+    s = max((med, -med), key=lambda k: float(np.mean(_inside(k * theta))))
+    v = s * theta
+    return float(np.mean(np.where(v < -0.5 * np.pi, v + 2.0 * np.pi, v)))
+
+
+def flexion_prior(q_u: FloatArray, q_f: FloatArray, delta: FloatArray, j1: FloatArray) -> int:
+    """A tie-break, not a test: ``+1`` keeps ``delta``, ``-1`` prefers its twin ``delta + pi``, ``0``
+    when their mean flexions are within :data:`PRIOR_FLEXION_GAP_RAD`.
+
+    It prefers the hypothesis that bends the elbow less. The twin bends it by ``2 phi`` more, with
+    ``phi`` the upper arm's elevation towards the side the elbow flexes to; in planar motion (the only
+    motion with a twin) that is the arm raised forwards with the hand rising (lifting, reaching, the
+    2017 report's experiments) or sideways with the forearm turned up, against the less common
+    elevation away from it (the shoulder extended backwards, the arm out to the side with the forearm
+    hanging). Callers use it only where nothing decided and the alternative is a guess (the heading
+    prior's side).
+    """
+    if len(delta) == 0:
+        return 0
+    keep = _mean_flexion(signed_flexion_rad(q_u, q_f, delta, j1))
+    twin = _mean_flexion(signed_flexion_rad(q_u, q_f, delta + np.pi, j1))
+    if keep - twin > PRIOR_FLEXION_GAP_RAD:
+        return -1
+    if twin - keep > PRIOR_FLEXION_GAP_RAD:
         return 1
     return 0

@@ -22,8 +22,10 @@ pronation its residual is far the smaller (simulated Myo flexion with pronation:
 the hinge wins on a hinge, and where the 2-DoF result went wrong (the OpenAXES robot hinge: 2-DoF
 alone 1.5 / 41 / 1.9 deg, the selection 1.1 / 1.1 / 1.0). Otherwise the 2-DoF result stands with its
 warning (a Myo forearm that flexes without pronating: the 2-DoF prior of the pronation axis along the
-band's x still gives the right answer there). Which model was
-used, and both residuals, are reported (``model``, ``note``).
+band's x still gives the right answer there). A hinge whose axis in one frame is not observed at all
+(that segment never turns: biceps curls with the upper arm held still) is not taken on its residual
+either (:data:`HINGE_UNOBSERVED_INFORMATION_RAD_S`): its heading aligns an arbitrary axis. Which model
+was used, and both residuals, are reported (``model``, ``note``).
 
 When the 2-DoF axes *are* identified, the 2-DoF result is first checked on the recording's most
 informative minute (:data:`CHECK_BLOCK_S`, at :data:`CHECK_RATE_HZ`): where it explains that minute's
@@ -92,6 +94,14 @@ FloatArray = NDArray[np.float64]
 #: The hinge is taken when ``r_hinge^2 <= HINGE_RATIO * r_2dof^2`` (module docstring: two constrained
 #: components against one), offline and online.
 HINGE_RATIO = 2.0
+
+#: Below this hinge ``information_rad_s`` (rad/s, ~0.9 deg/s: the rate gyroscope noise and soft tissue
+#: give a segment that does not turn) one of the hinge's axes is not observed at all, and its heading,
+#: which aligns that axis in both frames, is arbitrary: offline the hinge is then not taken on its
+#: residual, and the 2-DoF result (with the bands' priors) stands. Biceps curls with the upper arm held
+#: still: 0.000-0.004, the hinge 145-161 deg off in heading; OpenAXES's robot (no axis excited either):
+#: 0.035-0.049.
+HINGE_UNOBSERVED_INFORMATION_RAD_S = 0.015
 
 #: A 2-DoF fit whose two axes are closer to parallel than to perpendicular (``|carrying_cos| >
 #: cos 45 deg``) is no elbow (an elbow's flexion and pronation axes are 70-90 deg apart: carrying angle
@@ -187,7 +197,8 @@ def correct_heading_elbow_or_hinge(
     r_hinge = unexplained_rate_rms(q_u, hinge.q_world_from_forearm, w_u, w_f, ha.j_upper, None)
     figures = f"unexplained relative rate: hinge {r_hinge:.3f}, 2-DoF {r_elbow:.3f} rad/s rms"
     hinge_by_axes = parallel and ha.excited  # the 2-DoF axes are a hinge's (PARALLEL_AXES_COS)
-    if hinge_by_axes or r_hinge**2 <= HINGE_RATIO * r_elbow**2:
+    observed = ha.information_rad_s >= HINGE_UNOBSERVED_INFORMATION_RAD_S  # false for nan
+    if hinge_by_axes or (observed and r_hinge**2 <= HINGE_RATIO * r_elbow**2):
         if hinge_by_axes:
             gap_deg = math.degrees(math.acos(min(1.0, abs(elbow.axes.carrying_cos))))
             why = f"the 2-DoF fit's axes are {gap_deg:.0f} deg from parallel, a hinge; {figures}"
