@@ -257,6 +257,6 @@ def test_biceps_curls_with_a_still_upper_arm_keep_the_2dof_result(monkeypatch, s
         rec.t, quats["upper"], quats["forearm"], su.gyr_rad_s, sf.gyr_rad_s, su.acc_m_s2, sf.acc_m_s2
     )
     assert r.hinge_axes is not None and r.hinge_axes.information_rad_s < HINGE_UNOBSERVED_INFORMATION_RAD_S
-    assert r.model == "elbow"
+    assert r.model == "elbow" and "the hinge's axis is not observed" in r.note, r.note
     res = process_recording(rec, "default")
     assert _mae(res, "elbow_angle_deg", truth.elbow_angle_rad) < 2.0

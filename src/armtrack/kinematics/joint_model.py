@@ -223,6 +223,11 @@ def correct_heading_elbow_or_hinge(
                 )
         q_h, d_h = hinge.q_world_from_forearm, hinge.delta_rad
         return ElbowOrHingeCorrection(q_h, d_h, "hinge", elbow.axes, ha, note, elbow_axes_hold=explained)
+    if not observed and r_hinge**2 <= HINGE_RATIO * r_elbow**2:
+        figures += (
+            f"; the hinge's axis is not observed (information {ha.information_rad_s:.3f} <"
+            f" {HINGE_UNOBSERVED_INFORMATION_RAD_S} rad/s: a segment that does not turn)"
+        )
     return _elbow_kept(elbow, ha, f"elbow axes: {elbow.axes.message}; 2-DoF result kept ({figures})")
 
 
