@@ -223,18 +223,27 @@ def _curl_under_raised_arm(seconds, rng):
 
 
 @pytest.mark.parametrize(
-    ("seed", "seconds", "carry_deg", "online"),
-    [(579, 30.0, None, False), (372, 60.0, 25.0, False), (318, 60.0, 20.0, True)],
+    ("seed", "seconds", "carry_deg", "soft_deg", "online"),
+    [
+        (579, 30.0, None, None, False),
+        (372, 60.0, 25.0, 0.0, False),
+        (318, 60.0, 20.0, 0.0, True),
+        (651, 120.0, 22.0, 4.0, True),
+    ],
 )
 def test_a_curl_under_a_still_raised_upper_arm_gets_the_elbow_the_right_way_round(
-    monkeypatch, seed, seconds, carry_deg, online
+    monkeypatch, seed, seconds, carry_deg, soft_deg, online
 ):
     """Neither the gyroscopes nor the joint-centre accelerations tell these twins apart (a still upper
-    arm); before the range test they were 48 / 63 deg (offline) and 55 deg (online) off."""
+    arm); before the range test they were 48 / 63 deg (offline) and 55 deg (online) off. The last
+    one's early re-fits had wrong axes, leaving the running heading 90 deg off, where the running-side
+    rule is a coin: the tie-break decides there (38.0 deg -> 2.9)."""
     monkeypatch.setitem(M.MOTIONS, "curl_under_raised_arm", _curl_under_raised_arm)
     cfg = SimConfig()
+    if soft_deg is not None:
+        cfg = cfg.with_sensors(soft_tissue_deg=soft_deg)
     if carry_deg is not None:
-        cfg = cfg.with_sensors(soft_tissue_deg=0.0).with_geometry(carrying_rad=math.radians(carry_deg))
+        cfg = cfg.with_geometry(carrying_rad=math.radians(carry_deg))
     rec, truth = simulate("curl_under_raised_arm", seconds, seed=seed, config=cfg)
     for sensor in rec.sensors.values():
         sensor.quat_wxyz = None

@@ -140,6 +140,11 @@ SLIDE_BLOCK_S = 60.0
 MIN_PART_S = 30.0
 #: The smaller-flexion tie-break looks at at most this many samples, spread over the recording.
 PRIOR_SAMPLES = 6000
+#: Online, an undecided re-fit keeps the running side when it lands at least this much nearer to the
+#: running heading or to its half-turn (rad; from 90 deg). Nearer to 90 deg both are as far, the
+#: running heading is no evidence (early re-fits with wrong axes leave it 80-90 deg off), and the
+#: smaller-flexion tie-break decides where it can.
+RUNNING_SIDE_CLEAR_RAD = float(np.deg2rad(30.0))
 
 ONLINE_SCHEDULE_S = (1.5, 3.0, 6.0, 12.0, 24.0, 48.0, 96.0)
 #: Online, a re-fit whose window does not identify the axes keeps the ones in use unless their
@@ -862,15 +867,19 @@ def _resolve_twin(t, q_u, q_f, gyr_u, gyr_f, acc: Accelerations, delta: FloatArr
 
 
 def _prior_prefers_twin(q_u: FloatArray, q_f: FloatArray, delta: FloatArray, axes: Elbow2DofAxes) -> bool:
-    """Whether the smaller-flexion tie-break (:func:`armtrack.kinematics.elbow_range.flexion_prior`)
-    prefers the twin, on at most :data:`PRIOR_SAMPLES` samples spread over ``q_*`` (N, 4); only where
-    the axes show the bands along the limb. It replaces the heading prior's side, a guess where the
-    bands sit at any twist."""
+    """Whether the smaller-flexion tie-break prefers the twin (:func:`_flexion_prior`). It replaces
+    the heading prior's side, a guess where the bands sit at any twist."""
+    return _flexion_prior(q_u, q_f, delta, axes) < 0
+
+
+def _flexion_prior(q_u: FloatArray, q_f: FloatArray, delta: FloatArray, axes: Elbow2DofAxes) -> int:
+    """:func:`armtrack.kinematics.elbow_range.flexion_prior` on at most :data:`PRIOR_SAMPLES` samples
+    spread over ``q_*`` (N, 4); 0 where the axes do not show the bands along the limb."""
     j1, j2 = _unit(axes.flexion_upper), _unit(axes.pronation_forearm)
     if len(delta) == 0 or not bands_along_limb(j1, j2):
-        return False
+        return 0
     idx = np.linspace(0, len(delta) - 1, min(len(delta), PRIOR_SAMPLES)).astype(int)
-    return flexion_prior(q_u[idx], q_f[idx], delta[idx], j1) < 0
+    return flexion_prior(q_u[idx], q_f[idx], delta[idx], j1)
 
 
 def _mirror(delta: FloatArray, axes: Elbow2DofAxes) -> tuple[FloatArray, Elbow2DofAxes]:
@@ -1063,15 +1072,22 @@ class OnlineElbowHeadingCorrector(OnlineStage):
         heading has only the search's weak heading prior for that side, while the running heading
         carries the earlier re-fits' decisions and the filter's tracking since. Before the first
         correction (no running heading) an undecided re-fit takes the side that bends the elbow less
-        (:func:`_prior_prefers_twin`)."""
+        (:func:`_prior_prefers_twin`), and so does one that lands within
+        :data:`RUNNING_SIDE_CLEAR_RAD` of 90 deg from the running heading (no evidence either way),
+        where that tie-break decides."""
         costs = _twin_costs_causal(t, *cols, acc, delta, axes)
         if costs.twin_wins:
             return _mirror(delta, axes)
         if costs.keep_wins:
             return delta, axes
         if self.initialized:
-            if hm.heading_gap_rad(float(delta[-1]), self.delta_rad) > 0.5 * np.pi:
-                return _mirror(delta, axes)
+            gap = hm.heading_gap_rad(float(delta[-1]), self.delta_rad)
+            if abs(gap - 0.5 * np.pi) >= RUNNING_SIDE_CLEAR_RAD:
+                return _mirror(delta, axes) if gap > 0.5 * np.pi else (delta, axes)
+            prior = _flexion_prior(cols[0], cols[1], delta, axes)
+            if prior:
+                return _mirror(delta, axes) if prior < 0 else (delta, axes)
+            return _mirror(delta, axes) if gap > 0.5 * np.pi else (delta, axes)
         elif _prior_prefers_twin(cols[0], cols[1], delta, axes):
             return _mirror(delta, axes)
         return delta, axes
