@@ -859,22 +859,18 @@ def _correct_offline(
 def _resolve_twin(t, q_u, q_f, gyr_u, gyr_f, acc: Accelerations, delta: FloatArray, axes: Elbow2DofAxes):
     """``(delta, axes)``, or their mirror twin (:func:`_mirror`) when the tests say so
     (:func:`_twin_costs`), or, where they decide neither way, when it bends the elbow less
-    (:func:`_prior_prefers_twin`)."""
+    (:func:`_flexion_prior`)."""
     costs = _twin_costs(t, q_u, q_f, gyr_u, gyr_f, acc, delta, axes)
-    if costs.twin_wins or (not costs.keep_wins and _prior_prefers_twin(q_u, q_f, delta, axes)):
+    if costs.twin_wins or (not costs.keep_wins and _flexion_prior(q_u, q_f, delta, axes) < 0):
         return _mirror(delta, axes)
     return delta, axes
 
 
-def _prior_prefers_twin(q_u: FloatArray, q_f: FloatArray, delta: FloatArray, axes: Elbow2DofAxes) -> bool:
-    """Whether the smaller-flexion tie-break prefers the twin (:func:`_flexion_prior`). It replaces
-    the heading prior's side, a guess where the bands sit at any twist."""
-    return _flexion_prior(q_u, q_f, delta, axes) < 0
-
-
 def _flexion_prior(q_u: FloatArray, q_f: FloatArray, delta: FloatArray, axes: Elbow2DofAxes) -> int:
     """:func:`armtrack.kinematics.elbow_range.flexion_prior` on at most :data:`PRIOR_SAMPLES` samples
-    spread over ``q_*`` (N, 4); 0 where the axes do not show the bands along the limb."""
+    spread over ``q_*`` (N, 4); 0 where the axes do not show the bands along the limb. The
+    smaller-flexion tie-break replaces the heading prior's side, a guess where the bands sit at any
+    twist."""
     j1, j2 = _unit(axes.flexion_upper), _unit(axes.pronation_forearm)
     if len(delta) == 0 or not bands_along_limb(j1, j2):
         return 0
@@ -1072,25 +1068,20 @@ class OnlineElbowHeadingCorrector(OnlineStage):
         heading has only the search's weak heading prior for that side, while the running heading
         carries the earlier re-fits' decisions and the filter's tracking since. Before the first
         correction (no running heading) an undecided re-fit takes the side that bends the elbow less
-        (:func:`_prior_prefers_twin`), and so does one that lands within
+        (:func:`_flexion_prior`), and so does one that lands within
         :data:`RUNNING_SIDE_CLEAR_RAD` of 90 deg from the running heading (no evidence either way),
         where that tie-break decides."""
         costs = _twin_costs_causal(t, *cols, acc, delta, axes)
-        if costs.twin_wins:
-            return _mirror(delta, axes)
-        if costs.keep_wins:
-            return delta, axes
-        if self.initialized:
+        if costs.twin_wins or costs.keep_wins:
+            twin = costs.twin_wins
+        elif not self.initialized:
+            twin = _flexion_prior(cols[0], cols[1], delta, axes) < 0
+        else:
             gap = hm.heading_gap_rad(float(delta[-1]), self.delta_rad)
-            if abs(gap - 0.5 * np.pi) >= RUNNING_SIDE_CLEAR_RAD:
-                return _mirror(delta, axes) if gap > 0.5 * np.pi else (delta, axes)
-            prior = _flexion_prior(cols[0], cols[1], delta, axes)
-            if prior:
-                return _mirror(delta, axes) if prior < 0 else (delta, axes)
-            return _mirror(delta, axes) if gap > 0.5 * np.pi else (delta, axes)
-        elif _prior_prefers_twin(cols[0], cols[1], delta, axes):
-            return _mirror(delta, axes)
-        return delta, axes
+            clear = abs(gap - 0.5 * np.pi) >= RUNNING_SIDE_CLEAR_RAD
+            prior = 0 if clear else _flexion_prior(cols[0], cols[1], delta, axes)
+            twin = prior < 0 if prior else gap > 0.5 * np.pi
+        return _mirror(delta, axes) if twin else (delta, axes)
 
     def update(
         self,
