@@ -474,13 +474,13 @@ def _twist_std_at_fit(t, q_u, q2, w_u, p, sig, inflation, rest, j1, coef, knots,
     the heading (docs/accuracy.md, "Round 12").
     """
     a2 = hm.rotate_heading(q2, delta)  # the forearm's axis, heading-corrected
-    costs = [em.heading_cost(t, coef, sig, knots, KNOT_S, inflation, rest)]
+    P = hm.smoothness_prior(t, KNOT_S, len(knots), rest)  # the same for the three costs
+    costs = [em.heading_cost(t, coef, sig, knots, KNOT_S, inflation, rest, P)]
     for turn in (-em.TWIST_SPAN_RAD, em.TWIST_SPAN_RAD):
         a1 = qrotate(q_u, qrotate(quat_from_axis_angle(_BAND_X, turn), j1))
         c = float(_weighted_median(np.sum(a1 * a2, axis=1), wts))
-        costs.append(
-            em.heading_cost(t, em.coefficients(a1, q2, w_u, p, c), sig, knots, KNOT_S, inflation, rest)
-        )
+        coef_turned = em.coefficients(a1, q2, w_u, p, c)
+        costs.append(em.heading_cost(t, coef_turned, sig, knots, KNOT_S, inflation, rest, P))
     return em.twist_std_rad(min(costs[1], costs[2]) - costs[0])
 
 

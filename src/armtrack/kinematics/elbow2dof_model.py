@@ -299,12 +299,14 @@ def heading_cost(
     knot_s: float,
     inflation: float,
     rest: NDArray[np.bool_] | None = None,
+    prior: FloatArray | None = None,
 ) -> float:
     """The objective :func:`smooth_heading` minimises, in chi-square units, at knots ``x``: the robust
-    cost of both residuals plus the drift prior's ``x^T P x``."""
+    cost of both residuals plus the drift prior's ``x^T P x`` (``prior``: that ``P``,
+    :func:`heading_model.smoothness_prior` of ``t``, ``rest``, when the caller has it)."""
     r, _ = evaluate(coef, knots_to_samples(t, x, knot_s))
     data = float(np.sum(robust_cost(r / np.sqrt(sig * sig * inflation))))
-    P = hm.smoothness_prior(t, knot_s, len(x), rest)
+    P = hm.smoothness_prior(t, knot_s, len(x), rest) if prior is None else prior
     return data + float(x @ hm.banded_sym_times(P, x))
 
 

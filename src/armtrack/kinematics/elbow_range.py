@@ -36,7 +36,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from armtrack.core.quat import qrotate
+from armtrack.core.quat import qrotate, unit_frame_axis
 
 FloatArray = NDArray[np.float64]
 
@@ -58,8 +58,6 @@ BAND_ALONG_LIMB_RAD = float(np.deg2rad(30.0))
 #: (rad): the twin bends ``2 phi`` more, so an upper arm raised at least 10 deg towards the side the
 #: elbow bends to.
 PRIOR_FLEXION_GAP_RAD = float(np.deg2rad(20.0))
-
-_X = np.array([1.0, 0.0, 0.0])
 
 
 def _x_cos(j: FloatArray) -> float:
@@ -87,12 +85,33 @@ def signed_flexion_rad(q_u: FloatArray, q_f: FloatArray, delta: FloatArray, j1: 
     """Signed angle (rad, (N,), ``(-pi, pi]``) from the upper band's x to the heading-corrected forearm
     band's x about the flexion axis (both projected on the plane normal to it, which removes the
     carrying angle); positive about ``+j1``."""
-    xu = qrotate(q_u, _X)
-    xf = qrotate(q_f, _X)
+    return _signed_flexion(*_flexion_vectors(q_u, q_f, delta, j1))
+
+
+def _flexion_and_twin(
+    q_u: FloatArray, q_f: FloatArray, delta: FloatArray, j1: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`signed_flexion_rad` at ``delta`` and at ``delta + pi``, from one set of rotations (half a
+    turn about the vertical negates the forearm band's horizontal components)."""
+    pu, xf, a = _flexion_vectors(q_u, q_f, delta, j1)
+    return _signed_flexion(pu, xf, a), _signed_flexion(pu, xf * np.array([-1.0, -1.0, 1.0]), a)
+
+
+def _flexion_vectors(
+    q_u: FloatArray, q_f: FloatArray, delta: FloatArray, j1: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The upper band's x projected on the plane normal to the flexion axis, the forearm band's x
+    turned by ``delta``, and the flexion axis, all in the world (N, 3)."""
+    xu = unit_frame_axis(q_u, 0)
+    xf = unit_frame_axis(q_f, 0)
     a = qrotate(q_u, np.asarray(j1, dtype=float) / np.linalg.norm(j1))
     c, s = np.cos(delta), np.sin(delta)
     xf = np.stack([c * xf[:, 0] - s * xf[:, 1], s * xf[:, 0] + c * xf[:, 1], xf[:, 2]], axis=1)
-    pu = xu - np.sum(xu * a, axis=1)[:, None] * a
+    return xu - np.sum(xu * a, axis=1)[:, None] * a, xf, a
+
+
+def _signed_flexion(pu: FloatArray, xf: FloatArray, a: FloatArray) -> FloatArray:
+    """Signed angle (rad) from ``pu`` to ``xf`` projected on the plane normal to ``a``, about ``a``."""
     pf = xf - np.sum(xf * a, axis=1)[:, None] * a
     return np.arctan2(np.sum(np.cross(pu, pf) * a, axis=1), np.sum(pu * pf, axis=1))
 
@@ -124,8 +143,7 @@ def range_verdict(
     """
     if len(delta) == 0:
         return 0
-    keep = outside_fraction(signed_flexion_rad(q_u, q_f, delta, j1)) * duration_s
-    twin = outside_fraction(signed_flexion_rad(q_u, q_f, delta + np.pi, j1)) * duration_s
+    keep, twin = (outside_fraction(th) * duration_s for th in _flexion_and_twin(q_u, q_f, delta, j1))
     if keep >= MIN_OUTSIDE_S and twin <= OTHER_OUTSIDE_RATIO * keep:
         return -1
     if twin >= MIN_OUTSIDE_S and keep <= OTHER_OUTSIDE_RATIO * twin:
@@ -157,8 +175,7 @@ def flexion_prior(q_u: FloatArray, q_f: FloatArray, delta: FloatArray, j1: Float
     """
     if len(delta) == 0:
         return 0
-    keep = _mean_flexion(signed_flexion_rad(q_u, q_f, delta, j1))
-    twin = _mean_flexion(signed_flexion_rad(q_u, q_f, delta + np.pi, j1))
+    keep, twin = (_mean_flexion(th) for th in _flexion_and_twin(q_u, q_f, delta, j1))
     if keep - twin > PRIOR_FLEXION_GAP_RAD:
         return -1
     if twin - keep > PRIOR_FLEXION_GAP_RAD:

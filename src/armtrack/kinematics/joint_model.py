@@ -198,7 +198,8 @@ def correct_heading_elbow_or_hinge(
     figures = f"unexplained relative rate: hinge {r_hinge:.3f}, 2-DoF {r_elbow:.3f} rad/s rms"
     hinge_by_axes = parallel and ha.excited  # the 2-DoF axes are a hinge's (PARALLEL_AXES_COS)
     observed = ha.information_rad_s >= HINGE_UNOBSERVED_INFORMATION_RAD_S  # false for nan
-    if hinge_by_axes or (observed and r_hinge**2 <= HINGE_RATIO * r_elbow**2):
+    hinge_fits = r_hinge**2 <= HINGE_RATIO * r_elbow**2
+    if hinge_by_axes or (observed and hinge_fits):
         if hinge_by_axes:
             gap_deg = math.degrees(math.acos(min(1.0, abs(elbow.axes.carrying_cos))))
             why = f"the 2-DoF fit's axes are {gap_deg:.0f} deg from parallel, a hinge; {figures}"
@@ -223,7 +224,7 @@ def correct_heading_elbow_or_hinge(
                 )
         q_h, d_h = hinge.q_world_from_forearm, hinge.delta_rad
         return ElbowOrHingeCorrection(q_h, d_h, "hinge", elbow.axes, ha, note, elbow_axes_hold=explained)
-    if not observed and r_hinge**2 <= HINGE_RATIO * r_elbow**2:
+    if not observed and hinge_fits:
         figures += (
             f"; the hinge's axis is not observed (information {ha.information_rad_s:.3f} <"
             f" {HINGE_UNOBSERVED_INFORMATION_RAD_S} rad/s: a segment that does not turn)"
