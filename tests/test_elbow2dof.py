@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from armtrack.core.anatomy import quat_from_axis_angle, quat_mounting
-from armtrack.core.quat import heading_quat, normalize, qconj, qmult, qrotate
+from armtrack.core.quat import heading_quat, normalize, qconj, qmult, qrotate, turn_heading
 from armtrack.estimation.vqf_estimator import VqfEstimator, offline_orientation
 from armtrack.kinematics import elbow2dof_model as em
 from armtrack.kinematics.angles import arm_vector_angle
@@ -74,7 +74,8 @@ def test_offline_and_online_hit_the_targets(motion, seed):
 
 
 def test_rest_changes_nothing():
-    """No excitation, no information: offline the heading stays at its zero prior, online uncorrected."""
+    """No excitation, no information: offline the heading stays at its zero prior; online there is no
+    correction, only the start heading (a turn about the vertical)."""
     rec, tr, qu, qf = _run("rest", seed=5)
     su, sf = rec.sensors["upper"], rec.sensors["forearm"]
     res = correct_heading_elbow_offline(rec.t, qu, qf, su.gyr_rad_s, sf.gyr_rad_s)
@@ -84,7 +85,9 @@ def test_rest_changes_nothing():
     stage = OnlineElbowHeadingCorrector(0.02)
     q_on = stage.process(qu, qf, su.gyr_rad_s, sf.gyr_rad_s, t=rec.t)
     assert not stage.initialized
-    np.testing.assert_allclose(q_on, qf, atol=1e-12)
+    turn = qmult(q_on, qconj(qf))
+    np.testing.assert_allclose(turn[:, 1:3], 0.0, atol=1e-12)
+    np.testing.assert_allclose(q_on[-1], turn_heading(qf[-1], stage.start_heading_rad), atol=1e-12)
 
 
 def test_axis_subsample_is_bounded_spread_and_excited():

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from armtrack.core.quat import qconj, qmult, quat_from_axis_angle, quat_from_rotvec
+from armtrack.core.quat import qconj, qmult, qrotate, quat_from_axis_angle, quat_from_rotvec
 from armtrack.kinematics import elbow_range as er
 from armtrack.kinematics.axis import fix_axis_signs, range_sign
 from armtrack.kinematics.elbow_twin import TwinCosts
@@ -250,3 +250,55 @@ def test_a_curl_under_a_still_raised_upper_arm_gets_the_elbow_the_right_way_roun
     res = process_recording(rec, online=online)
     err = np.abs(res.columns["elbow_angle_deg"] - np.degrees(truth.elbow_angle_rad))
     assert np.mean(err) < (3.0 if online else 2.0)
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    st.lists(st.floats(-3.0, 3.0), min_size=3, max_size=3),
+    st.lists(st.floats(-3.0, 3.0), min_size=3, max_size=3),
+)
+def test_the_start_heading_is_the_turn_that_brings_the_forearm_band_closest_to_the_upper(rv_u, rv_f):
+    """One sample, any orientations: no turn of the forearm about the vertical puts its band's x closer
+    to the upper band's x than the start heading does."""
+    q_u, q_f = quat_from_rotvec(np.array(rv_u)), quat_from_rotvec(np.array(rv_f))
+    start = er.LeastFlexionHeading()
+    start.update(q_u, q_f)
+    xu = qrotate(q_u, X)
+
+    def angle(h):
+        return math.acos(np.clip(float(qrotate(qmult(_heading(h), q_f), X) @ xu), -1.0, 1.0))
+
+    grid = np.linspace(-np.pi, np.pi, 721)
+    assert angle(start.heading_rad) <= min(angle(h) for h in grid) + 1e-9
+
+
+@given(st.floats(-np.pi, np.pi), st.floats(0.2, 1.5), st.floats(-np.pi, np.pi), st.floats(-np.pi, np.pi))
+def test_a_straight_arm_off_the_vertical_gets_its_heading_back(h, elevation, twist_u, twist_f):
+    """Arm straight and raised, bands twisted anyhow, the forearm's 6D heading ``-h`` off: the start
+    heading is ``h``; a second, plumb sample does not move it."""
+    q_arm = qmult(quat_from_axis_angle(Y, elevation), quat_from_axis_angle(Y, np.pi / 2))
+    q_u = qmult(q_arm, _band_twist(twist_u))
+    q_f = qmult(_heading(-h), qmult(q_arm, _band_twist(twist_f)))
+    start = er.LeastFlexionHeading()
+    assert start.heading_rad == 0.0  # nothing seen
+    start.update(q_u, q_f)
+    assert math.remainder(start.heading_rad - h, 2 * math.pi) == pytest.approx(0.0, abs=1e-9)
+    plumb = quat_from_axis_angle(Y, np.pi / 2)
+    start.update(plumb, qmult(_heading(1.0), plumb))
+    assert math.remainder(start.heading_rad - h, 2 * math.pi) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_online_the_output_before_the_first_fit_bends_the_elbow_least():
+    """Bands twisted -1.37 / 2.48 rad, the report's sagittal lifts: before the first fit (the first
+    2 s are a rest, arm hanging) the 6D relative heading left the elbow angle 31 deg off; the start
+    heading leaves it within a few degrees."""
+    cfg = SimConfig().with_geometry(upper_twist_rad=-1.37, forearm_twist_rad=2.48)
+    rec, truth = simulate("report_planar", 10.0, seed=183, config=cfg)
+    for sensor in rec.sensors.values():
+        sensor.quat_wxyz = None
+    res = process_recording(rec, online=True)
+    err = np.abs(res.columns["elbow_angle_deg"] - np.degrees(truth.elbow_angle_rad))
+    rest = rec.t - rec.t[0] < M.REST_START_S
+    assert np.mean(err[rest]) < 5.0
+    raw = process_recording(rec, online=True, heading_correction=False)
+    assert np.mean(np.abs(raw.columns["elbow_angle_deg"] - np.degrees(truth.elbow_angle_rad))[rest]) > 15.0

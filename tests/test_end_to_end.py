@@ -201,11 +201,24 @@ def test_online_says_when_its_heading_correction_started(joint: str) -> None:
     out = corr.process(q_u, q_f, su.gyr_rad_s, sf.gyr_rad_s, su.acc_m_s2, sf.acc_m_s2, t=rec.t)
     assert corr.initialized and corr.started_at_s is not None and 0 < corr.started_at_s < 20.0
     assert f"started {corr.started_at_s:.1f} s after" in started[0]
-    # the start is the first corrected row: the output is the raw forearm before it, not at it
+    # the start is the first corrected row: before it the output is the raw forearm (hinge) or the
+    # raw forearm turned by the least-flexion start heading of the rows so far (elbow), not at it
     k0 = int(np.argmin(np.abs(rec.t - rec.t[0] - corr.started_at_s)))
     assert rec.t[k0] - rec.t[0] == pytest.approx(corr.started_at_s, abs=1e-9)
-    np.testing.assert_allclose(out[:k0], q_f[:k0], atol=1e-12)
-    assert not np.allclose(out[k0], q_f[k0], atol=1e-9)
+    before = q_f[: k0 + 1].copy()
+    if joint == "elbow":
+        from armtrack.core.quat import turn_heading
+        from armtrack.kinematics.elbow_range import LeastFlexionHeading
+
+        start = LeastFlexionHeading()
+        for i in range(k0 + 1):
+            start.update(q_u[i], q_f[i])
+            before[i] = turn_heading(q_f[i], start.heading_rad)
+        assert "the rows before carry only the start heading that bends the elbow least" in started[0]
+    else:
+        assert "the rows before carry the forearm's own 6D heading, uncorrected" in started[0]
+    np.testing.assert_allclose(out[:k0], before[:k0], atol=1e-12)
+    assert not np.allclose(out[k0], before[k0], atol=1e-9)
     still, _ = simulate("rest", 20.0, seed=1)
     notes = process_recording(still, "default", online=True, joint=joint).notes
     assert any(n.startswith("online heading correction: never started in 20.0 s") for n in notes), notes

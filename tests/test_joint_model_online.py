@@ -5,7 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from armtrack.core.quat import qconj, qmult, turn_heading
 from armtrack.kinematics.elbow2dof import OnlineElbowHeadingCorrector
+from armtrack.kinematics.elbow_range import LeastFlexionHeading
 from armtrack.kinematics.joint_model import PARALLEL_AXES_COS, OnlineElbowOrHingeCorrector
 from armtrack.pipeline.process import online_model_note, process_recording
 from armtrack.sources.simulator import simulate
@@ -33,15 +35,22 @@ def test_a_hinge_with_non_myo_axes_is_corrected_by_the_hinge_filter():
 def test_a_2dof_output_that_fails_its_own_model_is_not_used_before_the_hinge_starts():
     """A hinge with random axes: the 2-DoF filter starts seconds before the hinge filter, on band
     priors that do not hold, and its re-fits do not explain the motion they were fitted on within
-    its noise model: until the hinge filter starts the output is uncorrected and says so (before:
-    the 2-DoF filter's, 72 deg off)."""
+    its noise model: until the hinge filter starts the output is the start heading's, not a
+    correction, and says so (before: the 2-DoF filter's, 72 deg off)."""
     s = make(seed=4, seconds=12.0, dt=0.02, dof=1)
     corr = OnlineElbowOrHingeCorrector(0.02)
     out = [corr.update(*row) for row in zip(s.q_u, s.q_f, s.gyr_u, s.gyr_f, strict=True)]
     started_e, started_h = corr.elbow.started_at_s, corr.hinge.started_at_s
     assert started_e is not None and started_h is not None and started_e + 2.0 < started_h
     before = s.t < s.t[0] + started_h
-    np.testing.assert_allclose(np.array(out)[before], s.q_f[before], atol=1e-12)
+    turn = qmult(np.array(out)[before], qconj(s.q_f[before]))  # a turn about the vertical only
+    np.testing.assert_allclose(turn[:, 1:3], 0.0, atol=1e-12)
+    held = s.t[before] > s.t[0] + started_e + 0.1  # the start heading is held from the elbow's first fit
+    np.testing.assert_allclose(
+        np.array(out)[before][held],
+        turn_heading(s.q_f[before][held], corr.elbow.start_heading_rad),
+        atol=1e-12,
+    )
     assert corr.started_at_s == pytest.approx(started_h) and corr.model_s["elbow"] == 0.0
     assert corr.switches[0][1] == "hinge" and corr.elbow.fit_residual > 1.0
 
@@ -104,12 +113,24 @@ def test_a_myo_arm_with_pronation_keeps_the_2dof_filter_exactly():
     assert not any("hinge model was used" in n for n in res.notes), res.notes
 
 
-def test_before_either_filter_starts_the_output_is_uncorrected():
+def _start_heading_output(s, rows):
+    """The forearm turned by the least-flexion start heading of the rows so far, for ``rows``
+    (a prefix of the recording)."""
+    start, out = LeastFlexionHeading(), []
+    for q_u, q_f in zip(s.q_u[rows], s.q_f[rows], strict=True):
+        start.update(q_u, q_f)
+        out.append(turn_heading(q_f[None], start.heading_rad)[0])
+    return np.array(out)
+
+
+def test_before_either_filter_starts_the_output_is_the_least_flexion_start_heading():
+    """No correction yet: the forearm's 6D heading turned only so that the elbow bends least (the 6D
+    headings' difference is wherever the filters started), with no claim of a correction."""
     s = make(seed=1, seconds=2.0, dt=0.02, dof=1)
     still = np.zeros_like(s.gyr_u)
     corr = OnlineElbowOrHingeCorrector(0.02)
     q = corr.process(s.q_u, s.q_f, still, still)
-    np.testing.assert_allclose(q, s.q_f, atol=1e-12)
+    np.testing.assert_allclose(q, _start_heading_output(s, slice(None)), atol=1e-12)
     assert not corr.initialized and corr.model is None and corr.started_at_s is None
 
 

@@ -341,8 +341,13 @@ def test_background_heading_corrector_processes_everything_without_blocking() ->
         bg.submit(q_u, q_f, np.zeros(3), np.zeros(3), acc_u, acc_f, DT)
     bg.flush()
     assert bg.updates == 200 and bg.dropped == 0 and not bg.error
-    # at rest nothing constrains the heading: the offset stays where it started
-    assert bg.delta_rad == pytest.approx(0.0, abs=1e-9)
+    # at rest nothing constrains the heading: the offset is the start heading, not a correction
+    from armtrack.kinematics.elbow_range import LeastFlexionHeading
+
+    start = LeastFlexionHeading()
+    start.update(q_u, q_f)
+    assert not bg.initialized and bg.delta_rad == pytest.approx(start.heading_rad, abs=1e-9)
+    assert "the start guess that bends the elbow least" in bg.status
     bg.close()
 
 

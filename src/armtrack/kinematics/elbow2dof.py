@@ -60,7 +60,10 @@ keeps the side the running heading is on (:meth:`OnlineElbowHeadingCorrector._re
 there is no running heading (offline, and online before the correction starts) an undecided fit takes
 the side that bends the elbow less (:func:`armtrack.kinematics.elbow_range.flexion_prior`), not the
 heading prior's, which with the bands at any twist on the arm is a coin. Until the first estimate the
-output is uncorrected.
+output carries only a start heading, the one that bends the elbow least over the samples so far
+(:class:`armtrack.kinematics.elbow_range.LeastFlexionHeading`,
+:attr:`OnlineElbowHeadingCorrector.start_heading_rad`): the 6D headings' difference is wherever the
+two filters started.
 """
 
 from __future__ import annotations
@@ -79,7 +82,7 @@ from armtrack.core.quat import heading_quat, qconj, qmult, qrotate, quat_from_ax
 from armtrack.estimation.vqf_estimator import offline_orientation
 from armtrack.kinematics import elbow2dof_model as em
 from armtrack.kinematics import heading_model as hm
-from armtrack.kinematics.elbow_range import bands_along_limb, flexion_prior
+from armtrack.kinematics.elbow_range import LeastFlexionHeading, bands_along_limb, flexion_prior
 from armtrack.kinematics.elbow_twin import hypothesis_costs
 from armtrack.kinematics.online_stage import OnlineStage, check_sample
 
@@ -1008,6 +1011,14 @@ class OnlineElbowHeadingCorrector(OnlineStage):
         self._j_twist: list[float] | None = None
         self._twist_std = 0.0
         self._axes_watch = hm.AxesMoveWatch()
+        self._start = LeastFlexionHeading()
+
+    @property
+    def start_heading_rad(self) -> float:
+        """The heading applied before the correction starts (rad): the one that bends the elbow least
+        over the samples so far (:class:`armtrack.kinematics.elbow_range.LeastFlexionHeading`), held
+        from the first fit on."""
+        return self._start.heading_rad
 
     @property
     def axes_moves(self) -> list[tuple[float, float]]:
@@ -1107,6 +1118,9 @@ class OnlineElbowHeadingCorrector(OnlineStage):
             self._P, self._rate = hm.rest_transition(self._P, self._rate, event)
         if was:
             self._step(q_u, q_f, g_u, g_f, dt)
+        else:
+            self._start.update(q_u, q_f)
+            self.delta_rad = self._start.heading_rad
         self._collect(q_u, q_f, g_u, g_f, acc_upper, acc_forearm, dt)
         self._clock.mark(self.initialized)
         h = 0.5 * self.delta_rad

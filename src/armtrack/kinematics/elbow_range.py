@@ -181,3 +181,40 @@ def flexion_prior(q_u: FloatArray, q_f: FloatArray, delta: FloatArray, j1: Float
     if twin - keep > PRIOR_FLEXION_GAP_RAD:
         return 1
     return 0
+
+
+class LeastFlexionHeading:
+    """The heading (rad) that bends the elbow least over the samples given so far: a start for a causal
+    correction before its first fit, where nothing else tells the heading.
+
+    Turning the forearm by ``delta`` about the vertical moves its band's x round a cone; the angle from
+    the upper band's x is smallest where both have the same horizontal direction. Over samples that
+    is ``delta = arg sum (u_x + i u_y) conj(f_x + i f_y)``, with ``u``, ``f`` the bands' x in the world
+    (each sample weighted by the product of their horizontal lengths, so that a segment hanging
+    plumb, whose heading does not change the angle, hardly counts). With the arm at rest hanging or
+    stretched out it is the true heading up to the elbow's flexion out of the upper arm's vertical
+    plane (a few degrees); the 6D headings it replaces are anything (each sensor's heading starts
+    where its filter happened to start). The bands' x along the limb, both the same way (the module's
+    convention) is assumed; :attr:`heading_rad` is 0 before any sample with both segments off the
+    vertical.
+    """
+
+    def __init__(self) -> None:
+        self._re = 0.0
+        self._im = 0.0
+
+    def update(self, q_world_from_upper: FloatArray, q_world_from_forearm: FloatArray) -> None:
+        """Add one sample (``q_world_from_*`` (4,), scalar first)."""
+        w, x, y, z = (float(v) for v in q_world_from_upper)
+        ux, uy = 1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z)
+        w, x, y, z = (float(v) for v in q_world_from_forearm)
+        fx, fy = 1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z)
+        self._re += ux * fx + uy * fy
+        self._im += uy * fx - ux * fy
+
+    @property
+    def heading_rad(self) -> float:
+        """The least-flexion heading so far, ``(-pi, pi]``; 0 while there is none."""
+        if self._re == 0.0 and self._im == 0.0:
+            return 0.0
+        return float(np.arctan2(self._im, self._re))

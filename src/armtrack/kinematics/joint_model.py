@@ -390,7 +390,8 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
     where its latest re-fit explains the motion it was fitted on within its own noise model
     (:attr:`OnlineElbowHeadingCorrector.fit_residual` <= 1, the offline check's rule; once accepted it
     stays in use until the comparison decides, so a started correction is not withdrawn); else the
-    hinge filter's, else none: the forearm's own 6D heading, reported as uncorrected. On a Myo arm its band
+    hinge filter's, else none: reported as uncorrected, with only the 2-DoF filter's least-flexion start
+    heading (:attr:`OnlineElbowHeadingCorrector.start_heading_rad`) applied. On a Myo arm its band
     priors make the first fits right and they pass (simulated arms, 8 motions, rigid and soft:
     <= 0.43); on IMUs mounted otherwise a first 2-DoF output 50-120 deg off fails it (real hinges:
     3.4-37 on three DIODEM pairs throughout, 18 on the first fit of a fourth; the pairs whose first
@@ -503,7 +504,7 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
             self.model = model
         self.initialized = model is not None
         if model is None:
-            self.delta_rad = 0.0
+            self.delta_rad = self.elbow.start_heading_rad
         else:
             f = self.elbow if model == "elbow" else self.hinge
             self.delta_rad = float(f.delta_rad)

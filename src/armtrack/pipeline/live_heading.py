@@ -41,6 +41,7 @@ class BackgroundHeadingCorrector:
             self.corrector = OnlineHeadingCorrector(dt_s, dof=1, **corrector_kwargs)
         else:
             raise ValueError(f"unknown joint model {joint!r}; expected 'elbow' or 'hinge'")
+        self.joint = joint
         self.delta_rad = 0.0
         #: whether the corrector has started correcting (it first learns the joint axes from the motion)
         self.initialized = False
@@ -96,9 +97,14 @@ class BackgroundHeadingCorrector:
             kept = "keeping the last offset" if self.initialized else "angles uncorrected"
             return f"elbow heading: the latest update failed ({self.error}); {kept}"
         if not self.initialized:
+            until = (
+                "until then the forearm's heading is only the start guess that bends the elbow least"
+                if self.joint == "elbow"
+                else "angles uncorrected until then"
+            )
             return (
                 "elbow heading: learning the elbow's axes from the motion (move the upper arm in several"
-                " directions while bending the elbow); angles uncorrected until then"
+                f" directions while bending the elbow); {until}"
             )
         moves = list(getattr(self.corrector, "axes_moves", ()))
         if moves:

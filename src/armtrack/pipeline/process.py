@@ -211,7 +211,8 @@ def _correct_heading(
         else:
             corr = OnlineHeadingCorrector(rec.dt_s, dof=1)
         q_corr = corr.process(*args, t=rec.t)
-        notes.append(_online_start_note(corr.started_at_s, float(rec.t[-1] - rec.t[0])))
+        span_s = float(rec.t[-1] - rec.t[0])
+        notes.append(_online_start_note(corr.started_at_s, span_s, start_heading=joint == "elbow"))
         notes.extend(axes_moved_note(t_s, deg) for t_s, deg in corr.axes_moves)
         if isinstance(corr, OnlineElbowOrHingeCorrector) and corr.model_s["hinge"] > 0:
             notes.append(online_model_note(corr.model_s, corr.switches))
@@ -267,16 +268,23 @@ def axes_moved_offline_note(time_s: float, angle_deg: float) -> str:
     )
 
 
-def _online_start_note(started_at_s: float | None, span_s: float) -> str:
-    """What the user should know about the causal heading correction's start."""
+def _online_start_note(started_at_s: float | None, span_s: float, start_heading: bool = False) -> str:
+    """What the user should know about the causal heading correction's start. ``start_heading``: the
+    rows before it carry the elbow model's least-flexion start heading
+    (:class:`armtrack.kinematics.elbow_range.LeastFlexionHeading`), else the forearm's own 6D heading."""
+    before = (
+        "only the start heading that bends the elbow least (bands' x along the limb assumed), no correction"
+        if start_heading
+        else "the forearm's own 6D heading, uncorrected"
+    )
     if started_at_s is None:
         return (
             f"online heading correction: never started in {span_s:.1f} s (the motion did not determine"
-            " the joint's axes): the forearm keeps its own 6D heading throughout"
+            f" the joint's axes): the rows carry {before}"
         )
     return (
         f"online heading correction: started {started_at_s:.1f} s after the first sample, once the"
-        " motion had determined the joint's axes; the rows before are uncorrected"
+        f" motion had determined the joint's axes; the rows before carry {before}"
     )
 
 

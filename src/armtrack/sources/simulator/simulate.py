@@ -54,7 +54,7 @@ from armtrack.sources.simulator.arm import (
     body_rate_rad_s,
     inertial_truth,
 )
-from armtrack.sources.simulator.motions import JointTrajectory, get_motion
+from armtrack.sources.simulator.motions import JointTrajectory, MotionFn, get_motion
 from armtrack.sources.simulator.sensor_model import MyoSensorState, RawMyo, SensorModel
 
 FloatArray = NDArray[np.float64]
@@ -297,9 +297,12 @@ def apply_band_motion(
 
 
 def simulate(
-    motion: str, seconds: float, seed: int = 0, config: SimConfig | None = None
+    motion: str | MotionFn, seconds: float, seed: int = 0, config: SimConfig | None = None
 ) -> tuple[Recording, Truth]:
     """A recording of ``motion`` lasting ``seconds`` (SI units) and its ground truth, row for row.
+
+    ``motion`` is a name from :func:`list_motions` or a motion function ``(seconds, rng) ->
+    JointTrajectory`` of one's own (its ``__name__`` goes into ``meta``).
 
     See the module docstring for time bases, dropped rows and seeding. ``meta`` holds ``rate_hz``,
     ``source: simulator``, ``motion``, ``seed``, ``seconds`` and ``dropped_rows``.
@@ -307,7 +310,8 @@ def simulate(
     if seconds <= 0:
         raise ValueError(f"seconds must be positive, got {seconds}")
     config = config or SimConfig()
-    motion_fn = get_motion(motion)
+    motion_fn = get_motion(motion) if isinstance(motion, str) else motion
+    motion_name = motion if isinstance(motion, str) else getattr(motion, "__name__", "custom")
     rng_motion, rng_upper, rng_forearm = seed_streams(seed)
     trajectory = motion_fn(seconds, rng_motion)
     upper = MyoSensorState(config.upper_sensor, config.rate_hz, rng_upper)
@@ -326,7 +330,7 @@ def simulate(
     meta = {
         "rate_hz": f"{config.rate_hz:g}",
         "source": "simulator",
-        "motion": motion,
+        "motion": motion_name,
         "seed": str(seed),
         "seconds": f"{seconds:g}",
         "dropped_rows": str(int(np.count_nonzero(~keep))),
