@@ -9,7 +9,7 @@ offline and online from accelerometer and gyroscope alone (``process`` default m
 elbow-angle MAE (deg, against the simulator's truth) is written, also split into the first 15 s and
 the rest (the online start-up is its own problem).
 
-The stress motions:
+The stress motions (:data:`armtrack.sources.simulator.motions.STRESS_MOTIONS`):
 
 - ``planar_still``: the upper arm held still (raised 20-90 deg in a random plane), the elbow flexing
   between near-straight and 90-140 deg, pronation held: planar motion, the mirror twin's home;
@@ -39,84 +39,12 @@ import numpy as np
 
 from armtrack.pipeline.process import process_recording
 from armtrack.sources.simulator import SimConfig, list_motions, simulate
-from armtrack.sources.simulator.motions import REST_START_S, JointTrajectory, PoseSequence, rest_pose
+from armtrack.sources.simulator.motions import STRESS_MOTIONS
 
 #: Targets of issue 3 on the simulator: elbow-angle MAE, deg.
 TARGET_DEG = {"off": 2.0, "on": 3.0}
 #: The start-up window reported apart, s.
 START_S = 15.0
-
-
-def _u(rng: np.random.Generator, lo: float, hi: float) -> float:
-    return float(rng.uniform(lo, hi))
-
-
-def planar_still(seconds: float, rng: np.random.Generator) -> JointTrajectory:
-    """The upper arm still and raised, the elbow flexing in its plane, pronation held."""
-    hold = {
-        "shoulder_plane": _u(rng, 0.0, 100.0),
-        "shoulder_elevation": _u(rng, 20.0, 90.0),
-        "shoulder_axial": _u(rng, -20.0, 30.0),
-        "elbow_flexion": _u(rng, 5.0, 20.0),
-        "elbow_pronation": _u(rng, 0.0, 120.0),
-    }
-    seq = PoseSequence(rest_pose(rng)).hold(REST_START_S).move(hold, 1.5).hold(0.5)
-    while seq.t < seconds:
-        seq.move({"elbow_flexion": _u(rng, 90.0, 140.0)}, _u(rng, 0.8, 2.0)).hold(_u(rng, 0.05, 0.5))
-        seq.move({"elbow_flexion": _u(rng, 0.0, 20.0)}, _u(rng, 0.8, 2.0)).hold(_u(rng, 0.05, 0.5))
-    return seq.build()
-
-
-def planar_pron(seconds: float, rng: np.random.Generator) -> JointTrajectory:
-    """As :func:`planar_still`, with the forearm turning 30-100 deg as the elbow flexes."""
-    hold = {
-        "shoulder_plane": _u(rng, 0.0, 100.0),
-        "shoulder_elevation": _u(rng, 20.0, 90.0),
-        "shoulder_axial": _u(rng, -20.0, 30.0),
-        "elbow_flexion": _u(rng, 5.0, 20.0),
-        "elbow_pronation": _u(rng, 0.0, 60.0),
-    }
-    seq = PoseSequence(rest_pose(rng)).hold(REST_START_S).move(hold, 1.5).hold(0.5)
-    while seq.t < seconds:
-        up = {
-            "elbow_flexion": _u(rng, 90.0, 140.0),
-            "elbow_pronation": hold["elbow_pronation"] + _u(rng, 30.0, 100.0),
-        }
-        seq.move(up, _u(rng, 0.8, 2.0)).hold(_u(rng, 0.05, 0.5))
-        down = {"elbow_flexion": _u(rng, 0.0, 20.0), "elbow_pronation": hold["elbow_pronation"]}
-        seq.move(down, _u(rng, 0.8, 2.0)).hold(_u(rng, 0.05, 0.5))
-    return seq.build()
-
-
-def curl_nopron(seconds: float, rng: np.random.Generator) -> JointTrajectory:
-    """Biceps curls: upper arm hanging still, forearm not turning."""
-    start = rest_pose(rng)
-    seq = PoseSequence(start).hold(REST_START_S)
-    while seq.t < seconds:
-        seq.move({"elbow_flexion": _u(rng, 100.0, 142.0)}, _u(rng, 0.8, 1.6)).hold(_u(rng, 0.05, 0.4))
-        seq.move({"elbow_flexion": _u(rng, 0.0, 15.0)}, _u(rng, 0.8, 1.6)).hold(_u(rng, 0.05, 0.4))
-    return seq.build()
-
-
-def reach_vary(seconds: float, rng: np.random.Generator) -> JointTrajectory:
-    """Reaches in random planes and heights, the elbow extending on the way out, back to rest."""
-    start = rest_pose(rng)
-    seq = PoseSequence(start).hold(REST_START_S)
-    while seq.t < seconds:
-        reach = {
-            "shoulder_plane": _u(rng, 0.0, 120.0),
-            "shoulder_elevation": _u(rng, 30.0, 120.0),
-            "shoulder_axial": _u(rng, -30.0, 40.0),
-            "elbow_flexion": _u(rng, 0.0, 40.0),
-            "elbow_pronation": _u(rng, 20.0, 120.0),
-        }
-        seq.move({"elbow_flexion": _u(rng, 60.0, 110.0)}, _u(rng, 0.4, 0.8))
-        seq.move(reach, _u(rng, 0.7, 1.4)).hold(_u(rng, 0.2, 1.0))
-        seq.move(start, _u(rng, 1.0, 1.6)).hold(_u(rng, 0.3, 1.2))
-    return seq.build()
-
-
-STRESS_MOTIONS = {f.__name__: f for f in (planar_still, planar_pron, curl_nopron, reach_vary)}
 
 
 def draw_case(seed: int) -> dict:
@@ -151,8 +79,7 @@ def case_config(case: dict) -> SimConfig:
 def run_case(args: tuple[dict, float, tuple[str, ...]]) -> list[dict]:
     """Elbow-angle MAE of one case in each mode: whole recording, first ``START_S`` and after."""
     case, seconds, modes = args
-    motion = STRESS_MOTIONS.get(case["motion"], case["motion"])
-    rec, truth = simulate(motion, seconds, seed=case["seed"], config=case_config(case))
+    rec, truth = simulate(case["motion"], seconds, seed=case["seed"], config=case_config(case))
     for sensor in rec.sensors.values():
         sensor.quat_wxyz = None  # accelerometer and gyroscope alone
     truth_deg = np.degrees(truth.elbow_angle_rad)

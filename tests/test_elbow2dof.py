@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -413,3 +414,21 @@ def test_online_window_that_does_not_identify_axes_keeps_them_unless_they_misfit
     assert len(calls) >= 3
     assert bool(corr.axes.excited) == keeps
     assert (abs(corr.axes.flexion_upper[1]) == 1.0) == keeps
+
+
+@given(st.lists(st.booleans(), min_size=1, max_size=40))
+def test_alike_twists_fall_into_runs_that_wrap(bits):
+    """Runs of alike twist bins: every alike bin in exactly one run, each run consecutive on the
+    wrapping grid, no two runs touching."""
+    from armtrack.kinematics.elbow2dof import _alike_runs
+
+    alike = np.array(bits, dtype=bool)
+    n = len(alike)
+    runs = _alike_runs(alike)
+    members = [i for run in runs for i in run]
+    assert sorted(members) == list(np.flatnonzero(alike))
+    for run in runs:
+        assert all((b - a) % n == 1 for a, b in itertools.pairwise(run))
+    if len(runs) > 1:
+        for run in runs:
+            assert not alike[(run[0] - 1) % n] and not alike[(run[-1] + 1) % n]

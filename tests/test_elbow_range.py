@@ -302,3 +302,21 @@ def test_online_the_output_before_the_first_fit_bends_the_elbow_least():
     assert np.mean(err[rest]) < 5.0
     raw = process_recording(rec, online=True, heading_correction=False)
     assert np.mean(np.abs(raw.columns["elbow_angle_deg"] - np.degrees(truth.elbow_angle_rad))[rest]) > 15.0
+
+
+def test_a_forearm_curled_under_a_still_raised_upper_arm_is_not_taken_bent_the_other_way():
+    """The upper arm still at 72 deg of elevation, the forearm flexing and turning under it, both bands
+    twisted: the motion leaves the flexion axis' twist unidentified and the heading prior picked a
+    twist whose heading is 150 deg off (not the mirror twin, so the twin test does not see it) and
+    whose elbow bends 156 deg on average (elbow angle 81 deg off). Of the twists that fit alike, the
+    one that bends the elbow least is the truth (mean flexion 59 deg)."""
+    cfg = (
+        SimConfig()
+        .with_geometry(upper_twist_rad=0.7521, forearm_twist_rad=2.0162, carrying_rad=0.0947)
+        .with_sensors(soft_tissue_deg=1.0)
+    )
+    rec, truth = simulate("planar_pron", 60.0, seed=240, config=cfg)
+    for sensor in rec.sensors.values():
+        sensor.quat_wxyz = None
+    res = process_recording(rec)
+    assert np.mean(np.abs(res.columns["elbow_angle_deg"] - np.degrees(truth.elbow_angle_rad))) < 2.0

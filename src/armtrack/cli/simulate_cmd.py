@@ -12,6 +12,7 @@ from armtrack.cli.errors import UserError
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``simulate`` command."""
     from armtrack.sources.simulator import list_motions
+    from armtrack.sources.simulator.motions import list_stress_motions
 
     p = sub.add_parser(
         "simulate",
@@ -24,7 +25,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         ),
     )
     p.add_argument(
-        "--motion", default="random", choices=list_motions(), help="motion to perform (default: random)"
+        "--motion",
+        default="random",
+        choices=list_motions() + list_stress_motions(),
+        help="motion to perform (default: random; the last four stress the elbow's heading correction)",
     )
     p.add_argument("--seconds", type=float, default=30.0, help="duration in seconds (default: 30)")
     p.add_argument("--out", required=True, type=Path, help="recording CSV to write")

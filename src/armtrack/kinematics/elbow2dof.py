@@ -34,7 +34,10 @@ the residual ties the twist itself and keeps its weight.
 
 The search sees a bounded, informative subsample (the most excited 5 s window of each stretch of a long
 recording), and the twist is chosen with a weak zero-mean prior on the relative heading
-(:data:`DELTA_PRIOR_STD_RAD`), which only decides between twists the data cannot separate.
+(:data:`DELTA_PRIOR_STD_RAD`), which only decides between twists the data cannot separate. Where those
+are two separate solutions (a still upper arm: the heading turned so that the forearm's axis of
+rotation stays across the upper band's x), the elbow's range of motion and, failing it, the smaller
+mean flexion choose instead (:func:`_alike_twist_alternative`).
 
 **Offline** (:func:`correct_heading_elbow_offline`): the same, or with given axes a grid + Viterbi over
 the heading only, then robust Gauss-Newton over a piecewise-linear ``delta`` (knots 0.5 s, samples
@@ -82,7 +85,17 @@ from armtrack.core.quat import heading_quat, qconj, qmult, qrotate, quat_from_ax
 from armtrack.estimation.vqf_estimator import offline_orientation
 from armtrack.kinematics import elbow2dof_model as em
 from armtrack.kinematics import heading_model as hm
-from armtrack.kinematics.elbow_range import LeastFlexionHeading, bands_along_limb, flexion_prior
+from armtrack.kinematics.elbow_range import (
+    MIN_OUTSIDE_S,
+    OTHER_OUTSIDE_RATIO,
+    PRIOR_FLEXION_GAP_RAD,
+    LeastFlexionHeading,
+    bands_along_limb,
+    flexion_prior,
+    mean_flexion,
+    outside_fraction,
+    signed_flexion_rad,
+)
 from armtrack.kinematics.elbow_twin import hypothesis_costs
 from armtrack.kinematics.online_stage import OnlineStage, check_sample
 
@@ -325,7 +338,9 @@ def _twist_search(t, q_u, q_f, w_u, p, sig, inflation):
     """Global grid over the flexion axis' twist ``alpha`` and the heading per window (gyro residual).
 
     ``w_u``, ``p``: both gyroscopes in the world (:func:`_twist_coefficients`). Returns ``(alpha (rad),
-    delta per sample, chi-square gap to twists >= em.TWIST_SPAN_RAD (20 deg) away)``.
+    delta per sample, chi-square gap to twists >= em.TWIST_SPAN_RAD (20 deg) away, alternatives)``;
+    ``alternatives``: ``(alpha, delta per sample)`` of the best twist of each other run of twists
+    within :data:`MIN_ALPHA_GAP` of the best (:func:`_alike_twist_alternative`).
     """
     cy, cz = _twist_coefficients(q_u, q_f, w_u, p)
     dgrid = np.linspace(-np.pi, np.pi, DELTA_BINS, endpoint=False)
@@ -357,7 +372,35 @@ def _twist_search(t, q_u, q_f, w_u, p, sig, inflation):
     # upper arm: twist and heading trade off) and is negligible against a well-identified twist
     prior = np.mean((hm.wrap(dgrid[path]) / DELTA_PRIOR_STD_RAD) ** 2, axis=1)
     best = int(np.argmin(total + prior))
-    return float(agrid[best]), _path_to_samples(t, centres, dgrid[path[best]]), gap
+    # the other solutions the data cannot tell from the best, for the range-of-motion check of an
+    # unidentified twist (_alike_twist_alternative): the best twist of each run of alike twists apart
+    # from the pick's (a twist and heading that trade off continuously are one run)
+    alternatives = [
+        (float(agrid[a]), _path_to_samples(t, centres, dgrid[path[a]]))
+        for run in _alike_runs(total - total.min() < MIN_ALPHA_GAP)
+        if best not in run
+        for a in [min(run, key=lambda k: total[k])]
+    ]
+    return float(agrid[best]), _path_to_samples(t, centres, dgrid[path[best]]), gap, alternatives
+
+
+def _alike_runs(alike: NDArray[np.bool_]) -> list[list[int]]:
+    """Runs of consecutive true bins of the twist grid, which wraps (``alpha`` and ``alpha + pi`` are
+    one axis)."""
+    n = len(alike)
+    if alike.all():
+        return [list(range(n))]
+    start = int(np.flatnonzero(~alike)[0])  # a false bin: no run crosses it
+    runs: list[list[int]] = []
+    for k in range(start + 1, start + n + 1):
+        i = k % n
+        if not alike[i]:
+            continue
+        if runs and (i - 1) % n == runs[-1][-1]:
+            runs[-1].append(i)
+        else:
+            runs.append([i])
+    return runs
 
 
 def _refit_axis(G: FloatArray, w: FloatArray, prior: FloatArray, old: FloatArray) -> FloatArray:
@@ -366,6 +409,102 @@ def _refit_axis(G: FloatArray, w: FloatArray, prior: FloatArray, old: FloatArray
     _, vecs = np.linalg.eigh(M)
     j = vecs[:, 0]
     return j if float(j @ old) >= 0 else -j
+
+
+def _refine_from_twist(t, q_u, q_f, gyr_u, gyr_f, w_u, p, sig, inflation, rest, t_knots, alpha, delta, gap):
+    """Both axes, the carrying cosine and the smoothed heading refined from a twist ``alpha`` of the
+    flexion axis and its heading path ``delta`` (:func:`_twist_search`): ``(j1, j2, c_axes, coef, q2,
+    knots, delta, wts, twist_std)``. Refined with the twist as uncertain as the gyroscopes left it
+    (``gap``); its standard deviation at the fit (:func:`_twist_std_at_fit`) then adds what the
+    orientation residual knows, for the last smoothing."""
+    ex = _BAND_X
+    j1 = np.array([0.0, math.cos(alpha), math.sin(alpha)])
+    j2 = ex.copy()
+    c_axes = 0.0
+    twist_std = em.twist_std_rad(gap)
+    knots = np.interp(t_knots, t, delta)
+    lam = 1.0 / AXIS_PRIOR_STD_RAD**2
+    wts = np.ones(len(t))
+    for _ in range(REFINE_ROUNDS):
+        q_fc = qmult(heading_quat(delta), q_f)
+        p_c = qrotate(q_fc, gyr_f)
+        w = wts / (sig[:, 0] ** 2 * inflation)
+        G1 = em.gyro_design_j1(q_u, w_u, qrotate(q_fc, j2), p_c)
+        j1 = _refit_axis(G1, w, lam * np.outer(ex, ex), j1)
+        a1 = qrotate(q_u, j1)
+        G2 = em.gyro_design_j2(q_fc, a1, w_u, p_c)
+        j2 = _refit_axis(G2, w, lam * (np.eye(3) - np.outer(ex, ex)), j2)
+        v = np.sum(a1 * qrotate(q_fc, j2), axis=1)
+        c_axes = float(_weighted_median(v, wts))
+        q2 = qrotate(q_f, j2)
+        coef = em.coefficients(qrotate(q_u, j1), q2, w_u, p, c_axes)
+        sig_r = _with_orientation_sigma(sig, q_u, q2, j1, twist_std, delta)
+        knots, delta, wts = em.smooth_heading(t, coef, sig_r, knots, KNOT_S, inflation, rest=rest)
+    twist_std = _twist_std_at_fit(t, q_u, q2, w_u, p, sig, inflation, rest, j1, coef, knots, delta, wts)
+    sig_r = _with_orientation_sigma(sig, q_u, q2, j1, twist_std, delta)
+    knots, delta, wts = em.smooth_heading(t, coef, sig_r, knots, KNOT_S, inflation, rest=rest)
+    return j1, j2, c_axes, coef, q2, knots, delta, wts, twist_std
+
+
+def _range_and_flexion(t, q_u, q_f, delta, j1) -> tuple[float, float]:
+    """Seconds the elbow's flexion about ``j1`` at ``delta`` lies outside its range
+    (:func:`armtrack.kinematics.elbow_range.outside_fraction`) and its mean (rad,
+    :func:`armtrack.kinematics.elbow_range.mean_flexion_rad`), on at most :data:`PRIOR_SAMPLES` samples
+    spread over ``t``."""
+    idx = np.linspace(0, len(t) - 1, min(len(t), PRIOR_SAMPLES)).astype(int)
+    theta = signed_flexion_rad(q_u[idx], q_f[idx], delta[idx], j1)
+    return float(t[-1] - t[0]) * outside_fraction(theta), mean_flexion(theta)
+
+
+def _alike_twist_alternative(t, q_u, q_f, fit, alternatives, refine, gap):
+    """Where the motion did not identify the flexion axis' twist, the heading prior picked one of the
+    twists that fit the gyroscopes alike (``alternatives``: the others, with their heading paths). A
+    still upper arm is the case: the forearm turns about one world axis, and a turn of the forearm's
+    heading that keeps that axis across the upper band's x fits as well; where the axis is not
+    horizontal that turn is not half a turn, so the twin test (``delta + pi``) does not see it. With
+    the bands along the limb (:func:`bands_along_limb`) the elbow's range of motion tells them apart
+    as it does the twins: a pick outside the range for :data:`MIN_OUTSIDE_S` gives way to the alike
+    twist outside for at most a tenth as long; and where the range does not decide, a pick that bends
+    the elbow :data:`PRIOR_FLEXION_GAP_RAD` more on average than an alike twist inside the range gives
+    way to the one that bends it least (the tie-break of :func:`_flexion_prior`; the review's
+    still-upper-arm cases had the pick at 150-160 deg of mean flexion, the truth at 55-65). The
+    replacement is the refined fit from that twist (:func:`_refine_from_twist`), taken where it shows
+    the bands along the limb, still wins by the same rule, and fits the gyroscopes within
+    :data:`MIN_ALPHA_GAP` of the pick (:func:`_gyro_cost`: alike on the grid can part once refined).
+    None where nothing replaces the pick."""
+    j1, j2, delta = _unit(fit[0]), _unit(fit[1]), fit[6]
+    if not alternatives or not bands_along_limb(j1, j2):
+        return None
+    out_now, mean_now = _range_and_flexion(t, q_u, q_f, delta, j1)
+
+    def wins(out: float, mean: float) -> bool:
+        if out_now >= MIN_OUTSIDE_S:
+            return out <= OTHER_OUTSIDE_RATIO * out_now
+        return out < MIN_OUTSIDE_S and mean <= mean_now - PRIOR_FLEXION_GAP_RAD
+
+    scored = []
+    for alpha, d in alternatives:
+        out, mean = _range_and_flexion(t, q_u, q_f, d, np.array([0.0, math.cos(alpha), math.sin(alpha)]))
+        if wins(out, mean):
+            scored.append((out, mean, alpha, d))
+    if not scored:
+        return None
+    _, _, alpha, d_alt = min(scored, key=lambda s: (s[0], s[1]))
+    alt = _refine_from_twist(*refine, alpha, d_alt, gap)
+    j1a, j2a = _unit(alt[0]), _unit(alt[1])
+    if not bands_along_limb(j1a, j2a) or not wins(*_range_and_flexion(t, q_u, q_f, alt[6], j1a)):
+        return None
+    sig, inflation = refine[7], refine[8]
+    if _gyro_cost(alt, sig, inflation) > _gyro_cost(fit, sig, inflation) + MIN_ALPHA_GAP:
+        return None  # refined, it fits the gyroscopes worse than the data allow: not alike after all
+    return alt
+
+
+def _gyro_cost(fit, sig: FloatArray, inflation: float) -> float:
+    """The twist search's measure of a refined fit (:func:`_refine_from_twist`): the sum of capped
+    squared normalised gyroscope residuals over the inflation (a chi-square)."""
+    r, _ = em.evaluate(fit[3], fit[6])
+    return float(np.sum(np.minimum((r[:, 0] / sig[:, 0]) ** 2, GRID_CAP))) / inflation
 
 
 def _fit(t, q_u, q_f, gyr_u, gyr_f, dt, axes: Elbow2DofAxes | None):
@@ -378,52 +517,27 @@ def _fit(t, q_u, q_f, gyr_u, gyr_f, dt, axes: Elbow2DofAxes | None):
     # both gyroscopes in the world (the forearm's uncorrected), the same in every round
     w_u, p = qrotate(q_u, gyr_u), qrotate(q_f, gyr_f)
     sig = em.sigmas(gyr_u, gyr_f)
-    ex = _BAND_X
     moving = (row_norm(gyr_u) > MOVING_RATE_RAD_S) | (row_norm(gyr_f) > MOVING_RATE_RAD_S)
     moving_s = float(moving.sum()) * dt
+    rest = hm.rest_mask(t, gyr_u, gyr_f)
+    t_knots = _knots(t)
     if axes is None:
-        alpha, delta, gap = _twist_search(t, q_u, q_f, w_u, p, sig, inflation)
-        j1 = np.array([0.0, math.cos(alpha), math.sin(alpha)])
-        j2 = ex.copy()
-        c_axes = 0.0
-        rounds = REFINE_ROUNDS
-        # refined with the twist as uncertain as the gyroscopes left it; _twist_std_at_fit below
-        # adds what the orientation residual knows
-        twist_std = em.twist_std_rad(gap)
+        alpha, delta, gap, alternatives = _twist_search(t, q_u, q_f, w_u, p, sig, inflation)
+        refine = (t, q_u, q_f, gyr_u, gyr_f, w_u, p, sig, inflation, rest, t_knots)
+        fit = _refine_from_twist(*refine, alpha, delta, gap)
+        if not gap >= MIN_ALPHA_GAP:
+            fit = _alike_twist_alternative(t, q_u, q_f, fit, alternatives, refine, gap) or fit
+        j1, j2, c_axes, coef, q2, knots, delta, wts, twist_std = fit
     else:
         j1, j2 = _unit(axes.flexion_upper), _unit(axes.pronation_forearm)
         c_axes, gap = float(axes.carrying_cos), axes.twist_gap
-        rounds = 1
         twist_std = axes.twist_std_rad
         q2 = qrotate(q_f, j2)
         coef = em.coefficients(qrotate(q_u, j1), q2, w_u, p, c_axes)
         delta = _grid_delta_path(
             t, coef, _with_orientation_sigma(sig, q_u, q2, j1, twist_std, None), inflation
         )
-    t_knots = _knots(t)
-    knots = np.interp(t_knots, t, delta)
-    rest = hm.rest_mask(t, gyr_u, gyr_f)
-    lam = 1.0 / AXIS_PRIOR_STD_RAD**2
-    wts = np.ones(len(t))
-    for _ in range(rounds):
-        if axes is None:
-            hq = heading_quat(delta)
-            q_fc = qmult(hq, q_f)
-            p_c = qrotate(q_fc, gyr_f)
-            w = wts / (sig[:, 0] ** 2 * inflation)
-            G1 = em.gyro_design_j1(q_u, w_u, qrotate(q_fc, j2), p_c)
-            j1 = _refit_axis(G1, w, lam * np.outer(ex, ex), j1)
-            a1 = qrotate(q_u, j1)
-            G2 = em.gyro_design_j2(q_fc, a1, w_u, p_c)
-            j2 = _refit_axis(G2, w, lam * (np.eye(3) - np.outer(ex, ex)), j2)
-            v = np.sum(a1 * qrotate(q_fc, j2), axis=1)
-            c_axes = float(_weighted_median(v, wts))
-        q2 = qrotate(q_f, j2)
-        coef = em.coefficients(qrotate(q_u, j1), q2, w_u, p, c_axes)
-        sig_r = _with_orientation_sigma(sig, q_u, q2, j1, twist_std, delta)
-        knots, delta, wts = em.smooth_heading(t, coef, sig_r, knots, KNOT_S, inflation, rest=rest)
-    if axes is None:
-        twist_std = _twist_std_at_fit(t, q_u, q2, w_u, p, sig, inflation, rest, j1, coef, knots, delta, wts)
+        knots = np.interp(t_knots, t, delta)
         sig_r = _with_orientation_sigma(sig, q_u, q2, j1, twist_std, delta)
         knots, delta, wts = em.smooth_heading(t, coef, sig_r, knots, KNOT_S, inflation, rest=rest)
     r, _ = em.evaluate(coef, delta)

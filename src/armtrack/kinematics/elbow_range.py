@@ -151,7 +151,7 @@ def range_verdict(
     return 0
 
 
-def _mean_flexion(theta: FloatArray) -> float:
+def mean_flexion(theta: FloatArray) -> float:
     """Mean flexion (rad) for the flexion axis's sign that puts more samples in the range (ties: the
     one that makes the median positive), unwrapped to ``[-pi/2, 3 pi/2)`` so that a flexion past the
     upper arm counts as more than half a turn, not as a hyperextension."""
@@ -175,7 +175,7 @@ def flexion_prior(q_u: FloatArray, q_f: FloatArray, delta: FloatArray, j1: Float
     """
     if len(delta) == 0:
         return 0
-    keep, twin = (_mean_flexion(th) for th in _flexion_and_twin(q_u, q_f, delta, j1))
+    keep, twin = (mean_flexion(th) for th in _flexion_and_twin(q_u, q_f, delta, j1))
     if keep - twin > PRIOR_FLEXION_GAP_RAD:
         return -1
     if twin - keep > PRIOR_FLEXION_GAP_RAD:

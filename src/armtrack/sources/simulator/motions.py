@@ -11,7 +11,8 @@ Every motion starts with about two seconds of rest (a static start helps filters
 seeded by a ``numpy.random.Generator`` and varies with it (amplitudes and speeds drawn within
 physical ranges). Motions: ``rest``, ``elbow_flexion``, ``reach_forward``, ``arm_raise`` (elevation
 up to ~170 deg: crosses 90 deg of pitch), ``drinking``, ``random`` (whole range of motion) and
-``low_elevation`` (random, elevation and elbow flexion below 80 deg).
+``low_elevation`` (random, elevation and elbow flexion below 80 deg); and, outside that standard
+set, four that stress the elbow's heading correction (:data:`STRESS_MOTIONS`).
 """
 
 from __future__ import annotations
@@ -382,6 +383,85 @@ def report_planar(seconds: float, rng: np.random.Generator) -> JointTrajectory:
     return seq.build()
 
 
+# ---------------------------------------------------------------- stress motions (bench/sim_review.py)
+
+
+def planar_still(seconds: float, rng: np.random.Generator) -> JointTrajectory:
+    """The upper arm held still and raised (20-90 deg in a random plane), the elbow flexing between
+    near-straight and 90-140 deg, pronation held: planar motion, where the elbow's mirror twin fits."""
+    hold = {
+        "shoulder_plane": _u(rng, 0.0, 100.0),
+        "shoulder_elevation": _u(rng, 20.0, 90.0),
+        "shoulder_axial": _u(rng, -20.0, 30.0),
+        "elbow_flexion": _u(rng, 5.0, 20.0),
+        "elbow_pronation": _u(rng, 0.0, 120.0),
+    }
+    seq = PoseSequence(rest_pose(rng)).hold(REST_START_S).move(hold, 1.5).hold(0.5)
+    while seq.t < seconds:
+        seq.move({"elbow_flexion": _u(rng, 90.0, 140.0)}, _u(rng, 0.8, 2.0)).hold(_u(rng, 0.05, 0.5))
+        seq.move({"elbow_flexion": _u(rng, 0.0, 20.0)}, _u(rng, 0.8, 2.0)).hold(_u(rng, 0.05, 0.5))
+    return seq.build()
+
+
+def planar_pron(seconds: float, rng: np.random.Generator) -> JointTrajectory:
+    """As :func:`planar_still`, with the forearm turning 30-100 deg as the elbow flexes."""
+    hold = {
+        "shoulder_plane": _u(rng, 0.0, 100.0),
+        "shoulder_elevation": _u(rng, 20.0, 90.0),
+        "shoulder_axial": _u(rng, -20.0, 30.0),
+        "elbow_flexion": _u(rng, 5.0, 20.0),
+        "elbow_pronation": _u(rng, 0.0, 60.0),
+    }
+    seq = PoseSequence(rest_pose(rng)).hold(REST_START_S).move(hold, 1.5).hold(0.5)
+    while seq.t < seconds:
+        top = {
+            "elbow_flexion": _u(rng, 90.0, 140.0),
+            "elbow_pronation": hold["elbow_pronation"] + _u(rng, 30.0, 100.0),
+        }
+        seq.move(top, _u(rng, 0.8, 2.0)).hold(_u(rng, 0.05, 0.5))
+        down = {"elbow_flexion": _u(rng, 0.0, 20.0), "elbow_pronation": hold["elbow_pronation"]}
+        seq.move(down, _u(rng, 0.8, 2.0)).hold(_u(rng, 0.05, 0.5))
+    return seq.build()
+
+
+def curl_nopron(seconds: float, rng: np.random.Generator) -> JointTrajectory:
+    """Biceps curls: the upper arm hanging still, the forearm not turning."""
+    start = rest_pose(rng)
+    seq = PoseSequence(start).hold(REST_START_S)
+    while seq.t < seconds:
+        seq.move({"elbow_flexion": _u(rng, 100.0, 142.0)}, _u(rng, 0.8, 1.6)).hold(_u(rng, 0.05, 0.4))
+        seq.move({"elbow_flexion": _u(rng, 0.0, 15.0)}, _u(rng, 0.8, 1.6)).hold(_u(rng, 0.05, 0.4))
+    return seq.build()
+
+
+def reach_vary(seconds: float, rng: np.random.Generator) -> JointTrajectory:
+    """Reaches in random planes and heights, the elbow extending on the way out, back to rest."""
+    start = rest_pose(rng)
+    seq = PoseSequence(start).hold(REST_START_S)
+    while seq.t < seconds:
+        reach = {
+            "shoulder_plane": _u(rng, 0.0, 120.0),
+            "shoulder_elevation": _u(rng, 30.0, 120.0),
+            "shoulder_axial": _u(rng, -30.0, 40.0),
+            "elbow_flexion": _u(rng, 0.0, 40.0),
+            "elbow_pronation": _u(rng, 20.0, 120.0),
+        }
+        seq.move({"elbow_flexion": _u(rng, 60.0, 110.0)}, _u(rng, 0.4, 0.8))
+        seq.move(reach, _u(rng, 0.7, 1.4)).hold(_u(rng, 0.2, 1.0))
+        seq.move(start, _u(rng, 1.0, 1.6)).hold(_u(rng, 0.3, 1.2))
+    return seq.build()
+
+
+#: Motions made to stress the elbow's heading correction (``bench/sim_review.py``): not in
+#: :func:`list_motions` (the standard set the benchmarks and tests sweep), found by :func:`get_motion`.
+STRESS_MOTIONS: dict[str, MotionFn] = {
+    "planar_still": planar_still,
+    "planar_pron": planar_pron,
+    "curl_nopron": curl_nopron,
+    "reach_vary": reach_vary,
+}
+
+
 #: Registry of named motions: ``MOTIONS[name](seconds, rng) -> JointTrajectory``.
 MOTIONS: dict[str, MotionFn] = {
     "rest": rest,
@@ -396,13 +476,19 @@ MOTIONS: dict[str, MotionFn] = {
 
 
 def list_motions() -> list[str]:
-    """Names of the available motions."""
+    """Names of the standard motions."""
     return list(MOTIONS)
+
+
+def list_stress_motions() -> list[str]:
+    """Names of the stress motions (:data:`STRESS_MOTIONS`)."""
+    return list(STRESS_MOTIONS)
 
 
 def get_motion(name: str) -> MotionFn:
     """The motion called ``name``; ``KeyError`` naming the known motions otherwise."""
     try:
-        return MOTIONS[name]
+        return {**MOTIONS, **STRESS_MOTIONS}[name]
     except KeyError:
-        raise KeyError(f"unknown motion {name!r}; known motions: {', '.join(MOTIONS)}") from None
+        known = ", ".join([*MOTIONS, *STRESS_MOTIONS])
+        raise KeyError(f"unknown motion {name!r}; known motions: {known}") from None
