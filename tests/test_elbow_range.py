@@ -320,3 +320,19 @@ def test_a_forearm_curled_under_a_still_raised_upper_arm_is_not_taken_bent_the_o
         sensor.quat_wxyz = None
     res = process_recording(rec)
     assert np.mean(np.abs(res.columns["elbow_angle_deg"] - np.degrees(truth.elbow_angle_rad))) < 2.0
+
+
+def test_curls_under_a_hanging_upper_arm_take_the_alike_twist_that_bends_the_elbow_less():
+    """Biceps curls, the upper arm hanging still, both bands twisted: two separate twists fit the
+    gyroscopes alike, bending the elbow 83 and 64 deg on average; the heading prior took the first
+    (elbow angle 16.6 deg off), the smaller flexion (by more than ALIKE_FLEXION_GAP_RAD) the truth."""
+    cfg = (
+        SimConfig()
+        .with_geometry(upper_twist_rad=-2.4414, forearm_twist_rad=-0.4836, carrying_rad=0.2549)
+        .with_sensors(soft_tissue_deg=2.0)
+    )
+    rec, truth = simulate("curl_nopron", 60.0, seed=25, config=cfg)
+    for sensor in rec.sensors.values():
+        sensor.quat_wxyz = None
+    res = process_recording(rec)
+    assert np.mean(np.abs(res.columns["elbow_angle_deg"] - np.degrees(truth.elbow_angle_rad))) < 2.0

@@ -75,6 +75,7 @@ import itertools
 import math
 from collections import deque
 from dataclasses import dataclass, field, replace
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -88,7 +89,6 @@ from armtrack.kinematics import heading_model as hm
 from armtrack.kinematics.elbow_range import (
     MIN_OUTSIDE_S,
     OTHER_OUTSIDE_RATIO,
-    PRIOR_FLEXION_GAP_RAD,
     LeastFlexionHeading,
     bands_along_limb,
     flexion_prior,
@@ -161,6 +161,12 @@ PRIOR_SAMPLES = 6000
 #: running heading is no evidence (early re-fits with wrong axes leave it 80-90 deg off), and the
 #: smaller-flexion tie-break decides where it can.
 RUNNING_SIDE_CLEAR_RAD = float(np.deg2rad(30.0))
+#: An alike twist (:func:`_alike_twist_alternative`) replaces the pick where, the range deciding
+#: neither, it bends the elbow this much less on average (rad): twice the ~5 deg a band's tilt on the
+#: limb moves a mean flexion by. Smaller than the twins' gap (``elbow_range.PRIOR_FLEXION_GAP_RAD``),
+#: which leaves the twin alone where the upper arm is raised less than 10 deg (there the two bend the
+#: elbow alike by construction); two alike twists are separate solutions with no such tie.
+ALIKE_FLEXION_GAP_RAD = float(np.deg2rad(10.0))
 
 ONLINE_SCHEDULE_S = (1.5, 3.0, 6.0, 12.0, 24.0, 48.0, 96.0)
 #: Online, a re-fit whose window does not identify the axes keeps the ones in use unless their
@@ -411,12 +417,26 @@ def _refit_axis(G: FloatArray, w: FloatArray, prior: FloatArray, old: FloatArray
     return j if float(j @ old) >= 0 else -j
 
 
+class _TwistFit(NamedTuple):
+    """A fit refined from one twist of the flexion axis (:func:`_refine_from_twist`)."""
+
+    j1: FloatArray  # flexion axis, upper band frame
+    j2: FloatArray  # pronation axis, forearm band frame
+    c_axes: float  # carrying cosine
+    coef: FloatArray  # residual coefficients (elbow2dof_model.coefficients)
+    q2: FloatArray  # the pronation axis in the world, (N, 3)
+    knots: FloatArray  # the smoothed heading at its knots (rad)
+    delta: FloatArray  # the smoothed heading per sample (rad)
+    wts: FloatArray  # the smoother's robust weights
+    twist_std: float  # the flexion twist's standard deviation at the fit (rad)
+
+
 def _refine_from_twist(t, q_u, q_f, gyr_u, gyr_f, w_u, p, sig, inflation, rest, t_knots, alpha, delta, gap):
     """Both axes, the carrying cosine and the smoothed heading refined from a twist ``alpha`` of the
-    flexion axis and its heading path ``delta`` (:func:`_twist_search`): ``(j1, j2, c_axes, coef, q2,
-    knots, delta, wts, twist_std)``. Refined with the twist as uncertain as the gyroscopes left it
-    (``gap``); its standard deviation at the fit (:func:`_twist_std_at_fit`) then adds what the
-    orientation residual knows, for the last smoothing."""
+    flexion axis and its heading path ``delta`` (:func:`_twist_search`). Refined with the twist as
+    uncertain as the gyroscopes left it (``gap``); its standard deviation at the fit
+    (:func:`_twist_std_at_fit`) then adds what the orientation residual knows, for the last
+    smoothing."""
     ex = _BAND_X
     j1 = np.array([0.0, math.cos(alpha), math.sin(alpha)])
     j2 = ex.copy()
@@ -443,20 +463,20 @@ def _refine_from_twist(t, q_u, q_f, gyr_u, gyr_f, w_u, p, sig, inflation, rest, 
     twist_std = _twist_std_at_fit(t, q_u, q2, w_u, p, sig, inflation, rest, j1, coef, knots, delta, wts)
     sig_r = _with_orientation_sigma(sig, q_u, q2, j1, twist_std, delta)
     knots, delta, wts = em.smooth_heading(t, coef, sig_r, knots, KNOT_S, inflation, rest=rest)
-    return j1, j2, c_axes, coef, q2, knots, delta, wts, twist_std
+    return _TwistFit(j1, j2, c_axes, coef, q2, knots, delta, wts, twist_std)
 
 
 def _range_and_flexion(t, q_u, q_f, delta, j1) -> tuple[float, float]:
     """Seconds the elbow's flexion about ``j1`` at ``delta`` lies outside its range
     (:func:`armtrack.kinematics.elbow_range.outside_fraction`) and its mean (rad,
-    :func:`armtrack.kinematics.elbow_range.mean_flexion_rad`), on at most :data:`PRIOR_SAMPLES` samples
+    :func:`armtrack.kinematics.elbow_range.mean_flexion`), on at most :data:`PRIOR_SAMPLES` samples
     spread over ``t``."""
     idx = np.linspace(0, len(t) - 1, min(len(t), PRIOR_SAMPLES)).astype(int)
     theta = signed_flexion_rad(q_u[idx], q_f[idx], delta[idx], j1)
     return float(t[-1] - t[0]) * outside_fraction(theta), mean_flexion(theta)
 
 
-def _alike_twist_alternative(t, q_u, q_f, fit, alternatives, refine, gap):
+def _alike_twist_alternative(t, q_u, q_f, fit: _TwistFit, alternatives, refine, gap) -> _TwistFit | None:
     """Where the motion did not identify the flexion axis' twist, the heading prior picked one of the
     twists that fit the gyroscopes alike (``alternatives``: the others, with their heading paths). A
     still upper arm is the case: the forearm turns about one world axis, and a turn of the forearm's
@@ -465,14 +485,14 @@ def _alike_twist_alternative(t, q_u, q_f, fit, alternatives, refine, gap):
     the bands along the limb (:func:`bands_along_limb`) the elbow's range of motion tells them apart
     as it does the twins: a pick outside the range for :data:`MIN_OUTSIDE_S` gives way to the alike
     twist outside for at most a tenth as long; and where the range does not decide, a pick that bends
-    the elbow :data:`PRIOR_FLEXION_GAP_RAD` more on average than an alike twist inside the range gives
-    way to the one that bends it least (the tie-break of :func:`_flexion_prior`; the review's
-    still-upper-arm cases had the pick at 150-160 deg of mean flexion, the truth at 55-65). The
+    the elbow :data:`ALIKE_FLEXION_GAP_RAD` more on average than an alike twist inside the range gives
+    way to the one that bends it least (the review's still, raised upper arms had the pick at 150-160
+    deg of mean flexion, the truth at 55-65; hanging ones 83 against 64). The
     replacement is the refined fit from that twist (:func:`_refine_from_twist`), taken where it shows
     the bands along the limb, still wins by the same rule, and fits the gyroscopes within
     :data:`MIN_ALPHA_GAP` of the pick (:func:`_gyro_cost`: alike on the grid can part once refined).
     None where nothing replaces the pick."""
-    j1, j2, delta = _unit(fit[0]), _unit(fit[1]), fit[6]
+    j1, j2, delta = _unit(fit.j1), _unit(fit.j2), fit.delta
     if not alternatives or not bands_along_limb(j1, j2):
         return None
     out_now, mean_now = _range_and_flexion(t, q_u, q_f, delta, j1)
@@ -480,7 +500,7 @@ def _alike_twist_alternative(t, q_u, q_f, fit, alternatives, refine, gap):
     def wins(out: float, mean: float) -> bool:
         if out_now >= MIN_OUTSIDE_S:
             return out <= OTHER_OUTSIDE_RATIO * out_now
-        return out < MIN_OUTSIDE_S and mean <= mean_now - PRIOR_FLEXION_GAP_RAD
+        return out < MIN_OUTSIDE_S and mean <= mean_now - ALIKE_FLEXION_GAP_RAD
 
     scored = []
     for alpha, d in alternatives:
@@ -491,8 +511,8 @@ def _alike_twist_alternative(t, q_u, q_f, fit, alternatives, refine, gap):
         return None
     _, _, alpha, d_alt = min(scored, key=lambda s: (s[0], s[1]))
     alt = _refine_from_twist(*refine, alpha, d_alt, gap)
-    j1a, j2a = _unit(alt[0]), _unit(alt[1])
-    if not bands_along_limb(j1a, j2a) or not wins(*_range_and_flexion(t, q_u, q_f, alt[6], j1a)):
+    j1a, j2a = _unit(alt.j1), _unit(alt.j2)
+    if not bands_along_limb(j1a, j2a) or not wins(*_range_and_flexion(t, q_u, q_f, alt.delta, j1a)):
         return None
     sig, inflation = refine[7], refine[8]
     if _gyro_cost(alt, sig, inflation) > _gyro_cost(fit, sig, inflation) + MIN_ALPHA_GAP:
@@ -500,10 +520,10 @@ def _alike_twist_alternative(t, q_u, q_f, fit, alternatives, refine, gap):
     return alt
 
 
-def _gyro_cost(fit, sig: FloatArray, inflation: float) -> float:
+def _gyro_cost(fit: _TwistFit, sig: FloatArray, inflation: float) -> float:
     """The twist search's measure of a refined fit (:func:`_refine_from_twist`): the sum of capped
     squared normalised gyroscope residuals over the inflation (a chi-square)."""
-    r, _ = em.evaluate(fit[3], fit[6])
+    r, _ = em.evaluate(fit.coef, fit.delta)
     return float(np.sum(np.minimum((r[:, 0] / sig[:, 0]) ** 2, GRID_CAP))) / inflation
 
 

@@ -386,17 +386,24 @@ def report_planar(seconds: float, rng: np.random.Generator) -> JointTrajectory:
 # ---------------------------------------------------------------- stress motions (bench/sim_review.py)
 
 
-def planar_still(seconds: float, rng: np.random.Generator) -> JointTrajectory:
-    """The upper arm held still and raised (20-90 deg in a random plane), the elbow flexing between
-    near-straight and 90-140 deg, pronation held: planar motion, where the elbow's mirror twin fits."""
+def _raised_and_held(
+    rng: np.random.Generator, pronation_max_deg: float
+) -> tuple[dict[str, float], PoseSequence]:
+    """The stress motions' still, raised upper arm (degrees) and the sequence that reaches it from rest."""
     hold = {
         "shoulder_plane": _u(rng, 0.0, 100.0),
         "shoulder_elevation": _u(rng, 20.0, 90.0),
         "shoulder_axial": _u(rng, -20.0, 30.0),
         "elbow_flexion": _u(rng, 5.0, 20.0),
-        "elbow_pronation": _u(rng, 0.0, 120.0),
+        "elbow_pronation": _u(rng, 0.0, pronation_max_deg),
     }
-    seq = PoseSequence(rest_pose(rng)).hold(REST_START_S).move(hold, 1.5).hold(0.5)
+    return hold, PoseSequence(rest_pose(rng)).hold(REST_START_S).move(hold, 1.5).hold(0.5)
+
+
+def planar_still(seconds: float, rng: np.random.Generator) -> JointTrajectory:
+    """The upper arm held still and raised (20-90 deg in a random plane), the elbow flexing between
+    near-straight and 90-140 deg, pronation held: planar motion, where the elbow's mirror twin fits."""
+    _, seq = _raised_and_held(rng, pronation_max_deg=120.0)
     while seq.t < seconds:
         seq.move({"elbow_flexion": _u(rng, 90.0, 140.0)}, _u(rng, 0.8, 2.0)).hold(_u(rng, 0.05, 0.5))
         seq.move({"elbow_flexion": _u(rng, 0.0, 20.0)}, _u(rng, 0.8, 2.0)).hold(_u(rng, 0.05, 0.5))
@@ -405,14 +412,7 @@ def planar_still(seconds: float, rng: np.random.Generator) -> JointTrajectory:
 
 def planar_pron(seconds: float, rng: np.random.Generator) -> JointTrajectory:
     """As :func:`planar_still`, with the forearm turning 30-100 deg as the elbow flexes."""
-    hold = {
-        "shoulder_plane": _u(rng, 0.0, 100.0),
-        "shoulder_elevation": _u(rng, 20.0, 90.0),
-        "shoulder_axial": _u(rng, -20.0, 30.0),
-        "elbow_flexion": _u(rng, 5.0, 20.0),
-        "elbow_pronation": _u(rng, 0.0, 60.0),
-    }
-    seq = PoseSequence(rest_pose(rng)).hold(REST_START_S).move(hold, 1.5).hold(0.5)
+    hold, seq = _raised_and_held(rng, pronation_max_deg=60.0)
     while seq.t < seconds:
         top = {
             "elbow_flexion": _u(rng, 90.0, 140.0),
