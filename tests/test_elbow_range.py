@@ -304,35 +304,34 @@ def test_online_the_output_before_the_first_fit_bends_the_elbow_least():
     assert np.mean(np.abs(raw.columns["elbow_angle_deg"] - np.degrees(truth.elbow_angle_rad))[rest]) > 15.0
 
 
+def _offline_elbow_mae_deg(motion, seed, twists_rad, carrying_rad, soft_tissue_deg) -> float:
+    """Elbow-angle MAE (deg) of ``process``'s default, offline, from accelerometer and gyroscope alone,
+    on 60 s of a simulated ``motion`` with both bands twisted by ``twists_rad`` (upper, forearm)."""
+    cfg = (
+        SimConfig()
+        .with_geometry(
+            upper_twist_rad=twists_rad[0], forearm_twist_rad=twists_rad[1], carrying_rad=carrying_rad
+        )
+        .with_sensors(soft_tissue_deg=soft_tissue_deg)
+    )
+    rec, truth = simulate(motion, 60.0, seed=seed, config=cfg)
+    for sensor in rec.sensors.values():
+        sensor.quat_wxyz = None
+    res = process_recording(rec)
+    return float(np.mean(np.abs(res.columns["elbow_angle_deg"] - np.degrees(truth.elbow_angle_rad))))
+
+
 def test_a_forearm_curled_under_a_still_raised_upper_arm_is_not_taken_bent_the_other_way():
     """The upper arm still at 72 deg of elevation, the forearm flexing and turning under it, both bands
     twisted: the motion leaves the flexion axis' twist unidentified and the heading prior picked a
     twist whose heading is 150 deg off (not the mirror twin, so the twin test does not see it) and
     whose elbow bends 156 deg on average (elbow angle 81 deg off). Of the twists that fit alike, the
     one that bends the elbow least is the truth (mean flexion 59 deg)."""
-    cfg = (
-        SimConfig()
-        .with_geometry(upper_twist_rad=0.7521, forearm_twist_rad=2.0162, carrying_rad=0.0947)
-        .with_sensors(soft_tissue_deg=1.0)
-    )
-    rec, truth = simulate("planar_pron", 60.0, seed=240, config=cfg)
-    for sensor in rec.sensors.values():
-        sensor.quat_wxyz = None
-    res = process_recording(rec)
-    assert np.mean(np.abs(res.columns["elbow_angle_deg"] - np.degrees(truth.elbow_angle_rad))) < 2.0
+    assert _offline_elbow_mae_deg("planar_pron", 240, (0.7521, 2.0162), 0.0947, 1.0) < 2.0
 
 
 def test_curls_under_a_hanging_upper_arm_take_the_alike_twist_that_bends_the_elbow_less():
     """Biceps curls, the upper arm hanging still, both bands twisted: two separate twists fit the
     gyroscopes alike, bending the elbow 83 and 64 deg on average; the heading prior took the first
     (elbow angle 16.6 deg off), the smaller flexion (by more than ALIKE_FLEXION_GAP_RAD) the truth."""
-    cfg = (
-        SimConfig()
-        .with_geometry(upper_twist_rad=-2.4414, forearm_twist_rad=-0.4836, carrying_rad=0.2549)
-        .with_sensors(soft_tissue_deg=2.0)
-    )
-    rec, truth = simulate("curl_nopron", 60.0, seed=25, config=cfg)
-    for sensor in rec.sensors.values():
-        sensor.quat_wxyz = None
-    res = process_recording(rec)
-    assert np.mean(np.abs(res.columns["elbow_angle_deg"] - np.degrees(truth.elbow_angle_rad))) < 2.0
+    assert _offline_elbow_mae_deg("curl_nopron", 25, (-2.4414, -0.4836), 0.2549, 2.0) < 2.0

@@ -192,11 +192,13 @@ class LeastFlexionHeading:
     is ``delta = arg sum (u_x + i u_y) conj(f_x + i f_y)``, with ``u``, ``f`` the bands' x in the world
     (each sample weighted by the product of their horizontal lengths, so that a segment hanging
     plumb, whose heading does not change the angle, hardly counts). With the arm at rest hanging or
-    stretched out it is the true heading up to the elbow's flexion out of the upper arm's vertical
-    plane (a few degrees); the 6D headings it replaces are anything (each sensor's heading starts
-    where its filter happened to start). The bands' x along the limb, both the same way (the module's
-    convention) is assumed; :attr:`heading_rad` is 0 before any sample with both segments off the
-    vertical.
+    stretched out it is the true heading up to the forearm's deviation out of the upper arm's
+    vertical plane (carrying angle, flexion out of that plane): with a hanging, nearly straight arm
+    that can be 30-50 deg of heading, where the heading matters little to the elbow angle (up to
+    ~6 deg of elbow-angle error at rest on simulated report motion); the 6D headings it replaces are
+    anything (each sensor's heading starts where its filter happened to start). The bands' x along
+    the limb, both the same way (the module's convention), is assumed; :attr:`heading_rad` is 0
+    before any sample with both segments off the vertical.
     """
 
     def __init__(self) -> None:
