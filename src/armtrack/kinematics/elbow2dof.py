@@ -431,12 +431,30 @@ class _TwistFit(NamedTuple):
     twist_std: float  # the flexion twist's standard deviation at the fit (rad)
 
 
-def _refine_from_twist(t, q_u, q_f, gyr_u, gyr_f, w_u, p, sig, inflation, rest, t_knots, alpha, delta, gap):
+class _FitInputs(NamedTuple):
+    """What every refinement of one fit shares (:func:`_fit`): the samples, both gyroscopes in the
+    world, the noise model, rests and the heading's knot times."""
+
+    t: FloatArray
+    q_u: FloatArray
+    q_f: FloatArray
+    gyr_u: FloatArray
+    gyr_f: FloatArray
+    w_u: FloatArray  # the upper gyroscope in the world
+    p: FloatArray  # the forearm gyroscope in the world (uncorrected)
+    sig: FloatArray
+    inflation: float
+    rest: NDArray[np.bool_]
+    t_knots: FloatArray
+
+
+def _refine_from_twist(inp: _FitInputs, alpha: float, delta: FloatArray, gap: float) -> _TwistFit:
     """Both axes, the carrying cosine and the smoothed heading refined from a twist ``alpha`` of the
     flexion axis and its heading path ``delta`` (:func:`_twist_search`). Refined with the twist as
     uncertain as the gyroscopes left it (``gap``); its standard deviation at the fit
     (:func:`_twist_std_at_fit`) then adds what the orientation residual knows, for the last
     smoothing."""
+    t, q_u, q_f, _, gyr_f, w_u, p, sig, inflation, rest, t_knots = inp
     ex = _BAND_X
     j1 = np.array([0.0, math.cos(alpha), math.sin(alpha)])
     j2 = ex.copy()
@@ -476,7 +494,7 @@ def _range_and_flexion(t, q_u, q_f, delta, j1) -> tuple[float, float]:
     return float(t[-1] - t[0]) * outside_fraction(theta), mean_flexion(theta)
 
 
-def _alike_twist_alternative(t, q_u, q_f, fit: _TwistFit, alternatives, refine, gap) -> _TwistFit | None:
+def _alike_twist_alternative(inp: _FitInputs, fit: _TwistFit, alternatives, gap: float) -> _TwistFit | None:
     """Where the motion did not identify the flexion axis' twist, the heading prior picked one of the
     twists that fit the gyroscopes alike (``alternatives``: the others, with their heading paths). A
     still upper arm is the case: the forearm turns about one world axis, and a turn of the forearm's
@@ -492,6 +510,7 @@ def _alike_twist_alternative(t, q_u, q_f, fit: _TwistFit, alternatives, refine, 
     the bands along the limb, still wins by the same rule, and fits the gyroscopes within
     :data:`MIN_ALPHA_GAP` of the pick (:func:`_gyro_cost`: alike on the grid can part once refined).
     None where nothing replaces the pick."""
+    t, q_u, q_f = inp.t, inp.q_u, inp.q_f
     j1, j2, delta = _unit(fit.j1), _unit(fit.j2), fit.delta
     if not alternatives or not bands_along_limb(j1, j2):
         return None
@@ -510,21 +529,20 @@ def _alike_twist_alternative(t, q_u, q_f, fit: _TwistFit, alternatives, refine, 
     if not scored:
         return None
     _, _, alpha, d_alt = min(scored, key=lambda s: (s[0], s[1]))
-    alt = _refine_from_twist(*refine, alpha, d_alt, gap)
+    alt = _refine_from_twist(inp, alpha, d_alt, gap)
     j1a, j2a = _unit(alt.j1), _unit(alt.j2)
     if not bands_along_limb(j1a, j2a) or not wins(*_range_and_flexion(t, q_u, q_f, alt.delta, j1a)):
         return None
-    sig, inflation = refine[7], refine[8]
-    if _gyro_cost(alt, sig, inflation) > _gyro_cost(fit, sig, inflation) + MIN_ALPHA_GAP:
+    if _gyro_cost(alt, inp) > _gyro_cost(fit, inp) + MIN_ALPHA_GAP:
         return None  # refined, it fits the gyroscopes worse than the data allow: not alike after all
     return alt
 
 
-def _gyro_cost(fit: _TwistFit, sig: FloatArray, inflation: float) -> float:
+def _gyro_cost(fit: _TwistFit, inp: _FitInputs) -> float:
     """The twist search's measure of a refined fit (:func:`_refine_from_twist`): the sum of capped
     squared normalised gyroscope residuals over the inflation (a chi-square)."""
     r, _ = em.evaluate(fit.coef, fit.delta)
-    return float(np.sum(np.minimum((r[:, 0] / sig[:, 0]) ** 2, GRID_CAP))) / inflation
+    return float(np.sum(np.minimum((r[:, 0] / inp.sig[:, 0]) ** 2, GRID_CAP))) / inp.inflation
 
 
 def _fit(t, q_u, q_f, gyr_u, gyr_f, dt, axes: Elbow2DofAxes | None):
@@ -543,10 +561,10 @@ def _fit(t, q_u, q_f, gyr_u, gyr_f, dt, axes: Elbow2DofAxes | None):
     t_knots = _knots(t)
     if axes is None:
         alpha, delta, gap, alternatives = _twist_search(t, q_u, q_f, w_u, p, sig, inflation)
-        refine = (t, q_u, q_f, gyr_u, gyr_f, w_u, p, sig, inflation, rest, t_knots)
-        fit = _refine_from_twist(*refine, alpha, delta, gap)
+        inp = _FitInputs(t, q_u, q_f, gyr_u, gyr_f, w_u, p, sig, inflation, rest, t_knots)
+        fit = _refine_from_twist(inp, alpha, delta, gap)
         if not gap >= MIN_ALPHA_GAP:
-            fit = _alike_twist_alternative(t, q_u, q_f, fit, alternatives, refine, gap) or fit
+            fit = _alike_twist_alternative(inp, fit, alternatives, gap) or fit
         j1, j2, c_axes, coef, q2, knots, delta, wts, twist_std = fit
     else:
         j1, j2 = _unit(axes.flexion_upper), _unit(axes.pronation_forearm)
