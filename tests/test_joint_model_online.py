@@ -253,3 +253,40 @@ def test_the_hinge_does_not_overturn_a_2dof_heading_that_explains_the_motion():
     res = process_recording(rec, online=True)
     err = np.abs(res.columns["elbow_angle_deg"] - np.degrees(truth.elbow_angle_rad))
     assert np.mean(err) < 3.0
+
+
+def _online_elbow_choice(motion: str, seconds: float, seed: int) -> OnlineElbowOrHingeCorrector:
+    """The online elbow-or-hinge corrector run over a simulated ``motion`` (6D VQF, no onboard yaw)."""
+    from armtrack.estimation.vqf_estimator import VqfEstimator
+
+    rec, _ = simulate(motion, seconds, seed=seed)
+    su, sf = rec.sensors["upper"], rec.sensors["forearm"]
+    q_u, q_f = (VqfEstimator(rec.dt_s).process(s.acc_m_s2, s.gyr_rad_s, None, rec.t) for s in (su, sf))
+    corr = OnlineElbowOrHingeCorrector(rec.dt_s)
+    corr.process(q_u, q_f, su.gyr_rad_s, sf.gyr_rad_s, su.acc_m_s2, sf.acc_m_s2, t=rec.t)
+    return corr
+
+
+def test_the_choice_counts_the_seconds_it_corrected_with_axes_the_motion_had_not_identified():
+    """Elbow flexion with the upper arm hanging still never identifies the flexion axis' twist: all
+    of the corrected output rests on the mounting priors, and the corrector says so; motion that
+    moves the upper arm identifies the axes within seconds and the count stops there."""
+    hanging = _online_elbow_choice("elbow_flexion", 20.0, 0)
+    assert hanging.model == "elbow" and hanging.axes_identified is False
+    assert hanging.unidentified_s == pytest.approx(sum(hanging.model_s.values()))
+    assert "did not identify the flexion axis" in hanging.unidentified_message
+    moving = _online_elbow_choice("random", 30.0, 0)
+    assert moving.axes_identified is True
+    assert 0 <= moving.unidentified_s < 0.5 * sum(moving.model_s.values())
+    assert OnlineElbowOrHingeCorrector(0.02).axes_identified is None  # nothing corrected yet
+
+
+def test_process_online_notes_the_rows_corrected_with_unidentified_axes():
+    rec, _ = simulate("elbow_flexion", 20.0, seed=0)
+    for sensor in rec.sensors.values():
+        sensor.quat_wxyz = None
+    notes = process_recording(rec, online=True).notes
+    (note,) = [n for n in notes if "had not identified the elbow's axes" in n]
+    assert note.startswith("online heading correction: for ")
+    assert "did not identify the flexion axis" in note and "mounting priors" in note
+    assert not [n for n in process_recording(rec).notes if "had not identified" in n]  # offline: its own

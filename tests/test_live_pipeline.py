@@ -458,3 +458,27 @@ def test_heading_status_says_when_the_axes_moved() -> None:
     )
     assert "188 s into the session" in bg.status and "recalibrate" in bg.status
     bg.close()
+
+
+def test_heading_status_says_when_the_axes_in_use_are_not_identified() -> None:
+    """A correction running on axes the motion has not identified (a still upper arm) says so, and
+    what motion would identify them."""
+    from armtrack.pipeline.live_heading import BackgroundHeadingCorrector
+
+    class Unidentified:
+        initialized, delta_rad, axes_identified = False, 0.0, False
+        axes_moves = ()
+
+        def update(self, *args):
+            self.initialized = True
+
+    bg = BackgroundHeadingCorrector(DT)
+    bg.corrector = Unidentified()
+    z = np.zeros(3)
+    bg.submit(None, None, z, z, z, z, DT)
+    bg.flush()
+    assert bg.status.startswith("elbow heading: corrected from the elbow's constraint, but the motion")
+    assert "not identified the elbow's axes" in bg.status and "upper arm in several directions" in bg.status
+    bg.corrector.axes_identified = True
+    assert bg.status == "elbow heading: corrected from the elbow's constraint"
+    bg.close()

@@ -407,7 +407,9 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
     applied, :attr:`initialized` whether the output is corrected, :attr:`model` the filter in use
     (``"elbow"``, ``"hinge"``, or None before either), :attr:`model_s` seconds of output per model,
     :attr:`switches` ``(s since the first sample, model)`` each time the choice changed,
-    :attr:`axes_moves` the moves the filter in use reported.
+    :attr:`axes_moves` the moves the filter in use reported, :attr:`axes_identified` whether the motion
+    so far identified the axes in use, :attr:`unidentified_s` seconds of corrected output with axes it
+    had not (and :attr:`unidentified_message`, the latest such fit's reason).
     """
 
     def __init__(self, dt_s: float) -> None:
@@ -424,6 +426,8 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
         self.delta_rad = 0.0
         self.initialized = False
         self.model_s = {"elbow": 0.0, "hinge": 0.0}
+        self.unidentified_s = 0.0
+        self.unidentified_message = ""
         self.switches: list[tuple[float, str]] = []
         self._moves_in_use: list[tuple[str, int]] = []  # (model, index in its filter's axes_moves)
         self._choice: str | None = None  # the residual comparison's latest verdict (None: none yet)
@@ -509,10 +513,25 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
             f = self.elbow if model == "elbow" else self.hinge
             self.delta_rad = float(f.delta_rad)
             self.model_s[model] += dt
+            if not self.axes_identified:
+                self.unidentified_s += dt
+                self.unidentified_message = self.elbow.axes.message if self.elbow.axes is not None else ""
             self._moves_in_use.extend((model, i) for i in range(self._moves_seen[model], len(f.axes_moves)))
         self._moves_seen = {"elbow": len(self.elbow.axes_moves), "hinge": len(self.hinge.axes_moves)}
         self._clock.mark(self.initialized)
         return turn_heading(q_f, self.delta_rad)
+
+    @property
+    def axes_identified(self) -> bool | None:
+        """Whether the motion so far identified the axes of the filter in use (None while neither
+        corrects). The hinge filter corrects only with identified axes; the 2-DoF filter starts with
+        its first fit, identified or not (a still upper arm leaves the flexion axis' twist, and with
+        it the relative heading, to the bands' mounting priors)."""
+        if self.model is None:
+            return None
+        if self.model == "hinge":
+            return True
+        return self.elbow.axes is not None and bool(self.elbow.axes.excited)
 
     def _model_in_use(self) -> str | None:
         elbow_on, hinge_on = self.elbow.initialized, self.hinge.initialized

@@ -106,6 +106,12 @@ class BackgroundHeadingCorrector:
                 "elbow heading: learning the elbow's axes from the motion (move the upper arm in several"
                 f" directions while bending the elbow); {until}"
             )
+        if getattr(self.corrector, "axes_identified", True) is False:
+            return (
+                "elbow heading: corrected from the elbow's constraint, but the motion so far has not"
+                " identified the elbow's axes (move the upper arm in several directions while bending the"
+                " elbow); until then the heading rests on both bands being worn alike and can be far off"
+            )
         moves = list(getattr(self.corrector, "axes_moves", ()))
         if moves:
             t_s, deg = moves[-1]

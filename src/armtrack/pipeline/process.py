@@ -214,6 +214,12 @@ def _correct_heading(
         span_s = float(rec.t[-1] - rec.t[0])
         notes.append(_online_start_note(corr.started_at_s, span_s, start_heading=joint == "elbow"))
         notes.extend(axes_moved_note(t_s, deg) for t_s, deg in corr.axes_moves)
+        if isinstance(corr, OnlineElbowOrHingeCorrector) and corr.unidentified_s > 0:
+            notes.append(
+                online_unidentified_note(
+                    corr.unidentified_s, sum(corr.model_s.values()), corr.unidentified_message
+                )
+            )
         if isinstance(corr, OnlineElbowOrHingeCorrector) and corr.model_s["hinge"] > 0:
             notes.append(online_model_note(corr.model_s, corr.switches))
             if corr.model_s["hinge"] > corr.model_s["elbow"]:
@@ -245,6 +251,18 @@ def online_model_note(model_s: dict[str, float], switches: list[tuple[float, str
         f" {', '.join(to_hinge)} s after the first sample), where the last minute of motion was a hinge"
         " (no forearm rotation about its own axis) or, before the first comparison, where the 2-DoF fit"
         " did not explain its own motion; the 2-DoF elbow model elsewhere"
+    )
+
+
+def online_unidentified_note(unidentified_s: float, corrected_s: float, message: str) -> str:
+    """What the user should know when the online 2-DoF correction ran with axes its motion had not
+    identified (``message``: the latest such fit's reason), as the offline correction notes it."""
+    why = f": {message}" if message else ""
+    return (
+        f"online heading correction: for {unidentified_s:.0f} of {corrected_s:.0f} s of corrected rows"
+        f" the motion so far had not identified the elbow's axes{why}; there the relative heading rests"
+        " on the bands' mounting priors (both bands' x along the limb, both turned alike about it) and"
+        " can be far off where the bands are worn otherwise"
     )
 
 
@@ -283,8 +301,8 @@ def _online_start_note(started_at_s: float | None, span_s: float, start_heading:
             f" the joint's axes): the rows carry {before}"
         )
     return (
-        f"online heading correction: started {started_at_s:.1f} s after the first sample, once the"
-        f" motion had determined the joint's axes; the rows before carry {before}"
+        f"online heading correction: started {started_at_s:.1f} s after the first sample, with the"
+        f" first fit of the joint's axes to the motion; the rows before carry {before}"
     )
 
 
