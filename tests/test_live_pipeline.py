@@ -434,23 +434,35 @@ def test_heading_status_reports_a_failing_update_only_while_it_fails() -> None:
     bg.close()
 
 
-def test_heading_status_says_when_the_axes_moved() -> None:
+class _StartsCorrecting:
+    """A stand-in corrector that starts correcting on its first sample, with ``axes_moves`` and
+    ``axes_identified`` as the real one reports them."""
+
+    delta_rad = 0.0
+
+    def __init__(self, axes_identified: bool = True) -> None:
+        self.initialized = False
+        self.axes_identified = axes_identified
+        self.axes_moves: list[tuple[float, float]] = []
+
+    def update(self, *args):
+        self.initialized = True
+
+
+def _after_one_sample(corrector: _StartsCorrecting):
+    """A background corrector running ``corrector``, after one sample."""
     from armtrack.pipeline.live_heading import BackgroundHeadingCorrector
 
-    class Moving:
-        initialized, delta_rad = False, 0.0
-
-        def __init__(self) -> None:
-            self.axes_moves: list[tuple[float, float]] = []
-
-        def update(self, *args):
-            self.initialized = True
-
     bg = BackgroundHeadingCorrector(DT)
-    bg.corrector = Moving()
+    bg.corrector = corrector
     z = np.zeros(3)
     bg.submit(None, None, z, z, z, z, DT)
     bg.flush()
+    return bg
+
+
+def test_heading_status_says_when_the_axes_moved() -> None:
+    bg = _after_one_sample(_StartsCorrecting())
     assert bg.status == "elbow heading: corrected from the elbow's constraint"
     bg.corrector.axes_moves.append((187.6, 14.2))
     assert bg.status.startswith(
@@ -463,20 +475,7 @@ def test_heading_status_says_when_the_axes_moved() -> None:
 def test_heading_status_says_when_the_axes_in_use_are_not_identified() -> None:
     """A correction running on axes the motion has not identified (a still upper arm) says so, and
     what motion would identify them."""
-    from armtrack.pipeline.live_heading import BackgroundHeadingCorrector
-
-    class Unidentified:
-        initialized, delta_rad, axes_identified = False, 0.0, False
-        axes_moves = ()
-
-        def update(self, *args):
-            self.initialized = True
-
-    bg = BackgroundHeadingCorrector(DT)
-    bg.corrector = Unidentified()
-    z = np.zeros(3)
-    bg.submit(None, None, z, z, z, z, DT)
-    bg.flush()
+    bg = _after_one_sample(_StartsCorrecting(axes_identified=False))
     assert bg.status.startswith("elbow heading: corrected from the elbow's constraint, but the motion")
     assert "not identified the elbow's axes" in bg.status and "upper arm in several directions" in bg.status
     bg.corrector.axes_identified = True
