@@ -74,21 +74,25 @@ def test_offline_and_online_hit_the_targets(motion, seed):
     assert _mae_deg(qu, q_on, tr) < 3.0
 
 
-def test_rest_changes_nothing():
-    """No excitation, no information: offline the heading stays at its zero prior; online there is no
-    correction, only the start heading (a turn about the vertical)."""
+def test_rest_takes_the_heading_that_bends_the_elbow_least():
+    """No excitation, no information: offline and online alike the output carries only the heading that
+    bends the elbow least (online: no correction, the start heading, a turn about the vertical).
+    Offline it was the grid's first bin, 10 deg of elbow angle off on this seed (the 6D filters'
+    start headings); now 0.02."""
     rec, tr, qu, qf = _run("rest", seed=5)
     su, sf = rec.sensors["upper"], rec.sensors["forearm"]
     res = correct_heading_elbow_offline(rec.t, qu, qf, su.gyr_rad_s, sf.gyr_rad_s)
-    assert np.max(np.abs(np.degrees(res.delta_rad))) < 1.0
     assert not res.axes.excited
-    assert abs(_mae_deg(qu, res.q_world_from_forearm, tr) - _mae_deg(qu, qf, tr)) < 0.2
     stage = OnlineElbowHeadingCorrector(0.02)
     q_on = stage.process(qu, qf, su.gyr_rad_s, sf.gyr_rad_s, t=rec.t)
     assert not stage.initialized
     turn = qmult(q_on, qconj(qf))
     np.testing.assert_allclose(turn[:, 1:3], 0.0, atol=1e-12)
     np.testing.assert_allclose(q_on[-1], turn_heading(qf[-1], stage.start_heading_rad), atol=1e-12)
+    # offline the same heading (on the 5 Hz samples it smooths), constant
+    gap = np.degrees(np.abs(np.angle(np.exp(1j * (res.delta_rad - stage.start_heading_rad)))))
+    assert np.max(gap) < 1.0
+    assert _mae_deg(qu, res.q_world_from_forearm, tr) < 0.2 * _mae_deg(qu, qf, tr)
 
 
 def test_axis_subsample_is_bounded_spread_and_excited():

@@ -272,6 +272,20 @@ def test_the_start_heading_is_the_turn_that_brings_the_forearm_band_closest_to_t
     assert angle(start.heading_rad) <= min(angle(h) for h in grid) + 1e-9
 
 
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.lists(st.floats(-3.0, 3.0), min_size=6, max_size=6), min_size=1, max_size=20))
+def test_the_least_flexion_heading_of_a_batch_is_the_running_one_at_its_end(rows):
+    """The batch form (the twist search's prior centre) and the sample-by-sample form (the online
+    start heading) agree on any samples."""
+    q_u = np.array([quat_from_rotvec(np.array(r[:3])) for r in rows])
+    q_f = np.array([quat_from_rotvec(np.array(r[3:])) for r in rows])
+    running = er.LeastFlexionHeading()
+    for a, b in zip(q_u, q_f, strict=True):
+        running.update(a, b)
+    batch = er.least_flexion_heading(q_u, q_f)
+    assert math.remainder(batch - running.heading_rad, 2 * math.pi) == pytest.approx(0.0, abs=1e-6)
+
+
 @given(st.floats(-np.pi, np.pi), st.floats(0.2, 1.5), st.floats(-np.pi, np.pi), st.floats(-np.pi, np.pi))
 def test_a_straight_arm_off_the_vertical_gets_its_heading_back(h, elevation, twist_u, twist_f):
     """Arm straight and raised, bands twisted anyhow, the forearm's 6D heading ``-h`` off: the start
@@ -335,3 +349,12 @@ def test_curls_under_a_hanging_upper_arm_take_the_alike_twist_that_bends_the_elb
     gyroscopes alike, bending the elbow 83 and 64 deg on average; the heading prior took the first
     (elbow angle 16.6 deg off), the smaller flexion (by more than ALIKE_FLEXION_GAP_RAD) the truth."""
     assert _offline_elbow_mae_deg("curl_nopron", 25, (-2.4414, -0.4836), 0.2549, 2.0) < 2.0
+
+
+def test_twists_the_motion_cannot_separate_are_decided_by_the_heading_that_bends_the_elbow_least():
+    """A still upper arm, both bands twisted: the flexion axis' twist and the relative heading trade
+    off (hanging: round the whole circle within 8 of chi-square; raised: two exact solutions 0.25
+    apart). The prior that decides is centred on the least-flexion heading over the fit's samples, no
+    longer on zero (the 6D filters' start headings, which are arbitrary): before, 7.9 and 17.4 deg."""
+    assert _offline_elbow_mae_deg("curl_nopron", 143, (-0.9998, 1.3272), 0.2073, 0.0) < 2.0
+    assert _offline_elbow_mae_deg("planar_still", 21, (-0.1322, -3.1312), 0.2842, 2.0) < 2.0

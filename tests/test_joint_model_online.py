@@ -76,8 +76,9 @@ def test_a_2dof_output_that_fits_its_model_is_used_before_the_hinge_starts():
 def test_a_started_correction_is_not_withdrawn_before_the_first_comparison():
     """A hinge with random axes whose first 2-DoF re-fit passes its check and a later one (before the
     hinge filter starts) does not: the output stays corrected (before: uncorrected again for 2.5 s,
-    while the note said the correction had started)."""
-    s = make(seed=6, seconds=12.0, dt=0.02, dof=1)
+    while the note said the correction had started). Seed 19: the premise holds (a later re-fit's
+    residual 8.2), as it did for seed 6 before the twist prior took the least-flexion heading."""
+    s = make(seed=19, seconds=12.0, dt=0.02, dof=1)
     corr = OnlineElbowOrHingeCorrector(0.02)
     on, fits = [], []
     for row in zip(s.q_u, s.q_f, s.gyr_u, s.gyr_f, strict=True):

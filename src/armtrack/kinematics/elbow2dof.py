@@ -33,8 +33,9 @@ later fits with these axes (0 for axes given from outside, taken as they are). W
 the residual ties the twist itself and keeps its weight.
 
 The search sees a bounded, informative subsample (the most excited 5 s window of each stretch of a long
-recording), and the twist is chosen with a weak zero-mean prior on the relative heading
-(:data:`DELTA_PRIOR_STD_RAD`), which only decides between twists the data cannot separate. Where those
+recording), and the twist is chosen with a weak prior on the relative heading
+(:data:`DELTA_PRIOR_STD_RAD`) about the heading that bends the elbow least over those samples, which
+only decides between twists the data cannot separate. Where those
 are two separate solutions (a still upper arm: the heading turned so that the forearm's axis of
 rotation stays across the upper band's x), the elbow's range of motion and, failing it, the smaller
 mean flexion choose instead (:func:`_alike_twist_alternative`).
@@ -92,6 +93,7 @@ from armtrack.kinematics.elbow_range import (
     LeastFlexionHeading,
     bands_along_limb,
     flexion_prior,
+    least_flexion_heading,
     mean_flexion,
     outside_fraction,
     signed_flexion_rad,
@@ -143,10 +145,11 @@ GRID_CAP = (2 * hm.HUBER_K) ** 2
 #: block's grids stay in the CPU cache; the sums are the same, see :func:`_window_blocks`).
 GRID_BLOCK_SAMPLES = 1024
 MIN_QUALITY = 0.6
-#: Prior standard deviation (rad) of the relative heading in the twist search: zero-mean (the two 6D
-#: filters' headings are unrelated but fixed at the start, drift small), with the spread of a heading
-#: uniform on the circle (pi / sqrt 3 = 104 deg), so it never outweighs the data and only decides
-#: between twists the motion cannot separate (a still, near-vertical upper arm).
+#: Prior standard deviation (rad) of the relative heading in the twist search, about the heading that
+#: bends the elbow least over the fit's samples (:func:`armtrack.kinematics.elbow_range.
+#: least_flexion_heading`; zero, the 6D filters' own difference, is wherever they started), with the
+#: spread of a heading uniform on the circle (pi / sqrt 3 = 104 deg), so it never outweighs the data
+#: and only decides between twists the motion cannot separate (a still upper arm).
 DELTA_PRIOR_STD_RAD = np.pi / math.sqrt(3.0)
 
 #: Offline, blocks (s) whose flexion-axis twist is searched on their own to find a band that slid
@@ -374,9 +377,11 @@ def _twist_search(t, q_u, q_f, w_u, p, sig, inflation):
     far = np.abs(hm.wrap(2 * (agrid - agrid[best]))) / 2 >= em.TWIST_SPAN_RAD
     gap = float(np.min(total[far]) - total[best]) if far.any() else 0.0
     # the gap above is the data's alone; the choice adds the prior on the relative heading
-    # (DELTA_PRIOR_STD_RAD), which decides between twists the data cannot tell apart (a still, hanging
-    # upper arm: twist and heading trade off) and is negligible against a well-identified twist
-    prior = np.mean((hm.wrap(dgrid[path]) / DELTA_PRIOR_STD_RAD) ** 2, axis=1)
+    # (DELTA_PRIOR_STD_RAD, centred on the heading that bends the elbow least over these samples),
+    # which decides between twists the data cannot tell apart (a still upper arm: twist and heading
+    # trade off) and is negligible against a well-identified twist
+    centre = least_flexion_heading(q_u, q_f)
+    prior = np.mean((hm.wrap(dgrid[path] - centre) / DELTA_PRIOR_STD_RAD) ** 2, axis=1)
     best = int(np.argmin(total + prior))
     # the other solutions the data cannot tell from the best, for the range-of-motion check of an
     # unidentified twist (_alike_twist_alternative): the best twist of each run of alike twists apart
@@ -578,6 +583,11 @@ def _fit(t, q_u, q_f, gyr_u, gyr_f, dt, axes: Elbow2DofAxes | None):
         knots = np.interp(t_knots, t, delta)
         sig_r = _with_orientation_sigma(sig, q_u, q2, j1, twist_std, delta)
         knots, delta, wts = em.smooth_heading(t, coef, sig_r, knots, KNOT_S, inflation, rest=rest)
+    if moving.sum() < 2:
+        # no motion, no information on the heading: the one that bends the elbow least, as the online
+        # filter's start heading (with the grid's flat costs the fit's is whichever bin came first)
+        delta = np.full(len(t), least_flexion_heading(q_u, q_f))
+        knots = np.full(len(t_knots), delta[0])
     r, _ = em.evaluate(coef, delta)
     rel = row_norm(qrotate(qmult(heading_quat(delta), q_f), gyr_f) - w_u)
     if moving.sum() >= 2:

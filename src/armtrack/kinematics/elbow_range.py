@@ -183,6 +183,16 @@ def flexion_prior(q_u: FloatArray, q_f: FloatArray, delta: FloatArray, j1: Float
     return 0
 
 
+def least_flexion_heading(q_world_from_upper: FloatArray, q_world_from_forearm: FloatArray) -> float:
+    """:attr:`LeastFlexionHeading.heading_rad` over all the samples given at once (``(N, 4)`` each),
+    rad ``(-pi, pi]``; 0 where no sample has both segments off the vertical."""
+    u = unit_frame_axis(np.asarray(q_world_from_upper, dtype=float), 0)
+    f = unit_frame_axis(np.asarray(q_world_from_forearm, dtype=float), 0)
+    re = float(np.sum(u[:, 0] * f[:, 0] + u[:, 1] * f[:, 1]))
+    im = float(np.sum(u[:, 1] * f[:, 0] - u[:, 0] * f[:, 1]))
+    return 0.0 if re == 0.0 and im == 0.0 else float(np.arctan2(im, re))
+
+
 class LeastFlexionHeading:
     """The heading (rad) that bends the elbow least over the samples given so far: a start for a causal
     correction before its first fit, where nothing else tells the heading.
