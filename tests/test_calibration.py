@@ -360,9 +360,10 @@ def _mae_deg(a, b):
     return float(np.mean(np.abs(np.rad2deg(np.angle(np.exp(1j * (a - b)))))))
 
 
-#: Known weak cases (measured, see docs/conventions.md): arm_raise barely flexes the elbow (5-25 deg),
-#: elbow_flexion keeps the upper arm hanging still (its twist trades off against the heading).
-WEAK_CASES = {("arm_raise", 2), ("arm_raise", 3), ("elbow_flexion", 3)}
+#: Known weak cases (measured, see docs/conventions.md): arm_raise barely flexes the elbow (5-25 deg).
+#: (elbow_flexion seed 3, the upper arm hanging still, was one until round 15: its twist trades off
+#: against the heading, and the heading prior about the least-flexion heading now takes the right one.)
+WEAK_CASES = {("arm_raise", 2), ("arm_raise", 3)}
 WEAK = pytest.mark.xfail(strict=True, reason="flexion axis weakly identified by this motion (known limit)")
 
 
