@@ -270,7 +270,7 @@ def _online_elbow_choice(motion: str, seconds: float, seed: int) -> OnlineElbowO
 
 def test_the_choice_counts_the_seconds_it_corrected_with_axes_the_motion_had_not_identified():
     """Elbow flexion with the upper arm hanging still never identifies the flexion axis' twist: all
-    of the corrected output rests on the mounting priors, and the corrector says so; motion that
+    of the corrected output rests on the fit's heading prior, and the corrector says so; motion that
     moves the upper arm identifies the axes within seconds and the count stops there."""
     hanging = _online_elbow_choice("elbow_flexion", 20.0, 0)
     assert hanging.model == "elbow" and hanging.axes_identified is False
@@ -289,5 +289,5 @@ def test_process_online_notes_the_rows_corrected_with_unidentified_axes():
     notes = process_recording(rec, online=True).notes
     (note,) = [n for n in notes if "had not identified the elbow's axes" in n]
     assert note.startswith("online heading correction: for ")
-    assert "did not identify the flexion axis" in note and "mounting priors" in note
+    assert "did not identify the flexion axis" in note and "bends the elbow least" in note
     assert not [n for n in process_recording(rec).notes if "had not identified" in n]  # offline: its own

@@ -526,7 +526,7 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
         """Whether the motion so far identified the axes of the filter in use (None while neither
         corrects). The hinge filter corrects only with identified axes; the 2-DoF filter starts with
         its first fit, identified or not (a still upper arm leaves the flexion axis' twist, and with
-        it the relative heading, to the bands' mounting priors)."""
+        it the relative heading, to the fit's prior: the heading that bends the elbow least)."""
         if self.model is None:
             return None
         if self.model == "hinge":

@@ -110,7 +110,8 @@ class BackgroundHeadingCorrector:
             return (
                 "elbow heading: corrected from the elbow's constraint, but the motion so far has not"
                 " identified the elbow's axes (move the upper arm in several directions while bending the"
-                " elbow); until then the heading rests on both bands being worn alike and can be far off"
+                " elbow); until then the heading rests on the guess that bends the elbow least and can be far"
+                " off"
             )
         moves = list(getattr(self.corrector, "axes_moves", ()))
         if moves:

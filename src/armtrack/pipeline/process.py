@@ -261,8 +261,8 @@ def online_unidentified_note(unidentified_s: float, corrected_s: float, message:
     return (
         f"online heading correction: for {unidentified_s:.0f} of {corrected_s:.0f} s of corrected rows"
         f" the motion so far had not identified the elbow's axes{why}; there the relative heading rests"
-        " on the bands' mounting priors (both bands' x along the limb, both turned alike about it) and"
-        " can be far off where the bands are worn otherwise"
+        " on a guess, the heading that bends the elbow least (bands' x along the limb assumed), and can be"
+        " several degrees of elbow angle off while the upper arm stays still"
     )
 
 
