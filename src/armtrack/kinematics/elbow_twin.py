@@ -10,7 +10,7 @@ vertical plane: lifted forward with the elbow flexing, the 2017 report's own exp
 forearm half a turn about the vertical maps that axis to its opposite: the relative angular velocity
 still lies along the flexion axis, so the 2-DoF gyroscope residual is the same for ``delta`` and
 ``delta + pi``, and the constant-angle residual is the same with ``c`` and ``-c``. The search then
-picks either (its weak zero-mean heading prior decides), and the twin is the elbow bent the wrong way
+picks either (its weak heading prior decides), and the twin is the elbow bent the wrong way
 round: simulated report motion, 3 of 4 recordings 75-100 deg off.
 
 What tells them apart is where the elbow is: the joint centre is one point of both segments, so its
