@@ -414,6 +414,11 @@ def _alike_runs(alike: NDArray[np.bool_]) -> list[list[int]]:
     return runs
 
 
+def _flexion_axis(alpha: float) -> FloatArray:
+    """The flexion axis at twist ``alpha`` (rad) about the upper band's x, in that band's frame."""
+    return np.array([0.0, math.cos(alpha), math.sin(alpha)])
+
+
 def _refit_axis(G: FloatArray, w: FloatArray, prior: FloatArray, old: FloatArray) -> FloatArray:
     """Smallest eigenvector of ``sum w G G^T + prior``, signed like ``old``."""
     M = (G * w[:, None]).T @ G + prior
@@ -461,7 +466,7 @@ def _refine_from_twist(inp: _FitInputs, alpha: float, delta: FloatArray, gap: fl
     smoothing."""
     t, q_u, q_f, _, gyr_f, w_u, p, sig, inflation, rest, t_knots = inp
     ex = _BAND_X
-    j1 = np.array([0.0, math.cos(alpha), math.sin(alpha)])
+    j1 = _flexion_axis(alpha)
     j2 = ex.copy()
     c_axes = 0.0
     twist_std = em.twist_std_rad(gap)
@@ -528,7 +533,7 @@ def _alike_twist_alternative(inp: _FitInputs, fit: _TwistFit, alternatives, gap:
 
     scored = []
     for alpha, d in alternatives:
-        out, mean = _range_and_flexion(t, q_u, q_f, d, np.array([0.0, math.cos(alpha), math.sin(alpha)]))
+        out, mean = _range_and_flexion(t, q_u, q_f, d, _flexion_axis(alpha))
         if wins(out, mean):
             scored.append((out, mean, alpha, d))
     if not scored:
@@ -561,7 +566,8 @@ def _fit(t, q_u, q_f, gyr_u, gyr_f, dt, axes: Elbow2DofAxes | None):
     w_u, p = qrotate(q_u, gyr_u), qrotate(q_f, gyr_f)
     sig = em.sigmas(gyr_u, gyr_f)
     moving = (row_norm(gyr_u) > MOVING_RATE_RAD_S) | (row_norm(gyr_f) > MOVING_RATE_RAD_S)
-    moving_s = float(moving.sum()) * dt
+    n_moving = int(moving.sum())
+    moving_s = n_moving * dt
     rest = hm.rest_mask(t, gyr_u, gyr_f)
     t_knots = _knots(t)
     if axes is None:
@@ -583,14 +589,14 @@ def _fit(t, q_u, q_f, gyr_u, gyr_f, dt, axes: Elbow2DofAxes | None):
         knots = np.interp(t_knots, t, delta)
         sig_r = _with_orientation_sigma(sig, q_u, q2, j1, twist_std, delta)
         knots, delta, wts = em.smooth_heading(t, coef, sig_r, knots, KNOT_S, inflation, rest=rest)
-    if moving.sum() < 2:
+    if n_moving < 2:
         # no motion, no information on the heading: the one that bends the elbow least, as the online
         # filter's start heading (with the grid's flat costs the fit's is whichever bin came first)
         delta = np.full(len(t), least_flexion_heading(q_u, q_f))
         knots = np.full(len(t_knots), delta[0])
     r, _ = em.evaluate(coef, delta)
     rel = row_norm(qrotate(qmult(heading_quat(delta), q_f), gyr_f) - w_u)
-    if moving.sum() >= 2:
+    if n_moving >= 2:
         rms_rel = max(float(np.sqrt(np.mean(rel[moving] ** 2))), 1e-9)
         quality = float(np.clip(1 - np.sqrt(np.mean(r[moving, 0] ** 2)) / rms_rel, 0, 1))
     else:

@@ -190,6 +190,11 @@ def least_flexion_heading(q_world_from_upper: FloatArray, q_world_from_forearm: 
     f = unit_frame_axis(np.asarray(q_world_from_forearm, dtype=float), 0)
     re = float(np.sum(u[:, 0] * f[:, 0] + u[:, 1] * f[:, 1]))
     im = float(np.sum(u[:, 1] * f[:, 0] - u[:, 0] * f[:, 1]))
+    return _heading_of_sums(re, im)
+
+
+def _heading_of_sums(re: float, im: float) -> float:
+    """The least-flexion heading (rad) from its summed ``(u_x + i u_y) conj(f_x + i f_y)``; 0 for none."""
     return 0.0 if re == 0.0 and im == 0.0 else float(np.arctan2(im, re))
 
 
@@ -227,6 +232,4 @@ class LeastFlexionHeading:
     @property
     def heading_rad(self) -> float:
         """The least-flexion heading so far, ``(-pi, pi]``; 0 while there is none."""
-        if self._re == 0.0 and self._im == 0.0:
-            return 0.0
-        return float(np.arctan2(self._im, self._re))
+        return _heading_of_sums(self._re, self._im)
