@@ -266,6 +266,8 @@ def load_diodem(
                     "pair": f"s{a}-s{b}",
                     "sync_offset_ms": f"{tau * 1e3:.0f}",
                     "trial": trial,
+                    # the truth is read half a step later than the instantaneous alignment
+                    "interval_convention": str(bool(sync and interval_convention)).lower(),
                 },
             )
         )

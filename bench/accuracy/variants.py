@@ -10,6 +10,8 @@ recordings that no parameter was chosen on (diagnosis only, nothing in armtrack 
   first motions, other initial heading offsets; the online start-up is a new problem each time);
 * **swapped roles**: the forearm IMU read as the upper one and back (the relative orientation is
   conjugated; a method that assumes which side is which shows it here);
+* **time reversed**: the recording played backwards (gyroscopes negated, the truth reversed with it):
+  the same joint and mounting doing the reverse motion, which no filter was ever started on;
 * **50 Hz** (the Myo's rate): DIODEM resampled to 50 Hz instead of the bench's 100 Hz (truth aligned
   with the same convention), OpenAXES from 125 Hz, so a constant counted in samples instead of
   seconds shows.
@@ -75,6 +77,31 @@ def swapped(tr: data.PairTrial) -> data.PairTrial:
     )
 
 
+def time_reversed(tr: data.PairTrial) -> data.PairTrial:
+    """``tr`` played backwards: a physically valid recording of the reverse motion.
+
+    Sample order reversed, gyroscopes negated, accelerometers as they are (specific force is even in
+    time), truths reversed. Where the truth is read half a step after the instantaneous alignment
+    (DIODEM's interval convention, :func:`data.load_diodem`), the same reading in reversed time is half
+    a step *earlier* in the original clock: the truth of the sample before, so the pairs shift by one.
+    """
+    shift = 1 if tr.meta.get("interval_convention") == "true" else 0
+    n = len(tr.t)
+    imu_idx = np.arange(n - 1, shift - 1, -1)  # IMU rows n-1 .. shift
+    truth_idx = imu_idx - shift
+    t = tr.t[: len(imu_idx)]
+    return replace(
+        tr,
+        name=f"{tr.name} reversed",
+        t=t - t[0],
+        upper=data.Imu(tr.upper.acc[imu_idx], -tr.upper.gyr[imu_idx]),
+        forearm=data.Imu(tr.forearm.acc[imu_idx], -tr.forearm.gyr[imu_idx]),
+        q_true_upper=tr.q_true_upper[truth_idx],
+        q_true_forearm=tr.q_true_forearm[truth_idx],
+        valid=tr.valid[truth_idx],
+    )
+
+
 def at_50_hz(tr: data.PairTrial) -> data.PairTrial:
     """``tr`` resampled to 50 Hz: IMU samples linearly, the truth by slerp, at the same instants
     (OpenAXES: its truth is synchronised sample by sample, so no convention shift is involved)."""
@@ -97,6 +124,7 @@ def variants(trials: list[data.PairTrial]) -> list[data.PairTrial]:
     out = []
     for tr in trials:
         out.append(swapped(tr))
+        out.append(time_reversed(tr))
         if tr.meta.get("dataset") == "openaxes":
             out.append(at_50_hz(tr))
         for t0 in T0_S:
