@@ -83,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
         check_output_file(args.save_calibration, args.recording, args.out, option="--save-calibration")
     calibration = None
     if args.calibration is not None:
-        from armtrack.kinematics.calibration import load_calibration
+        from armtrack.kinematics.calibration.io import load_calibration
 
         try:
             calibration = load_calibration(args.calibration)
@@ -112,7 +112,7 @@ def run(args: argparse.Namespace) -> int:
     if args.save_calibration is not None:
         if result.calibration is None:
             raise UserError("no calibration to save: the recording has only one sensor")
-        from armtrack.kinematics.calibration import save_calibration
+        from armtrack.kinematics.calibration.io import save_calibration
 
         save_calibration(result.calibration, args.save_calibration)
     progress.done()

@@ -35,7 +35,7 @@ from numpy.typing import ArrayLike, NDArray
 from armtrack.core.anatomy import elbow_angles_from_quat, shoulder_angles_from_quat
 from armtrack.core.arrays import map_rows, remainder_2pi
 from armtrack.core.quat import qconj, qconj_mult, qmult, unit_frame_axis
-from armtrack.kinematics.calibration import Calibration, mirror_quat
+from armtrack.kinematics.calibration.model import Calibration, mirror_quat
 
 FloatArray = NDArray[np.float64]
 

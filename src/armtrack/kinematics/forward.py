@@ -26,7 +26,7 @@ from armtrack.kinematics.angles import (
     joint_angles_from_exact,
     segment_orientations,
 )
-from armtrack.kinematics.calibration import Calibration
+from armtrack.kinematics.calibration.model import Calibration
 
 FloatArray = NDArray[np.float64]
 
