@@ -38,31 +38,8 @@ Every public name is re-exported here: import from ``armtrack.kinematics.calibra
 
 from __future__ import annotations
 
-from armtrack.kinematics.calibration.auto import (
-    AUTO_BLOCKS,
-    AUTO_MAX_SAMPLES,
-    AUTO_MOVING_RAD_S,
-    AXIS_FIT_ROUNDS,
-    AXIS_PRIOR_STD_RAD,
-    AXIS_RESIDUAL_SCALE_RAD_S,
-    FLEXION_EXCITATION_MIN_RAD_S,
-    HANGING_MAX_RAD,
-    MAX_CARRYING_RAD,
-    MIN_ELBOW_FIT_QUALITY,
-    MIN_FIT_SAMPLES,
-    MIN_FLEXION_INFORMATION_RAD_S,
-    MIN_HINGE_QUALITY,
-    MIN_SIGN_MARGIN,
-    SIGN_MAX_SAMPLES,
-    SIGN_TIE_FRACTION,
-    auto_calibration,
-    elbow_angles_from_quat_mean,
-)
+from armtrack.kinematics.calibration.auto import auto_calibration, elbow_angles_from_quat_mean
 from armtrack.kinematics.calibration.functional import (
-    HINGE_GRID_DIRECTIONS,
-    HINGE_GRID_SEPARATION_RAD,
-    HINGE_GRID_STARTS,
-    SIGN_GYR_MAX_RAD_S,
     calibrate_functional,
     hinge_axes_from_gyro,
     resolve_flexion_signs,
@@ -75,10 +52,7 @@ from armtrack.kinematics.calibration.io import (
     save_calibration,
 )
 from armtrack.kinematics.calibration.model import (
-    FLEXION_RANGE_RAD,
     SIDES,
-    STATIC_ACC_TOL_M_S2,
-    STATIC_GYR_MAX_RAD_S,
     Calibration,
     align_axis,
     axis_in_sensor,
@@ -89,32 +63,10 @@ from armtrack.kinematics.calibration.model import (
 )
 from armtrack.kinematics.calibration.static import calibrate_static, calibrate_two_poses
 
+#: The public API; the thresholds and constants live in (and are read from) the submodules.
 __all__ = [
-    "AUTO_BLOCKS",
-    "AUTO_MAX_SAMPLES",
-    "AUTO_MOVING_RAD_S",
-    "AXIS_FIT_ROUNDS",
-    "AXIS_PRIOR_STD_RAD",
-    "AXIS_RESIDUAL_SCALE_RAD_S",
     "CALIBRATION_VERSION",
-    "FLEXION_EXCITATION_MIN_RAD_S",
-    "FLEXION_RANGE_RAD",
-    "HANGING_MAX_RAD",
-    "HINGE_GRID_DIRECTIONS",
-    "HINGE_GRID_SEPARATION_RAD",
-    "HINGE_GRID_STARTS",
-    "MAX_CARRYING_RAD",
-    "MIN_ELBOW_FIT_QUALITY",
-    "MIN_FIT_SAMPLES",
-    "MIN_FLEXION_INFORMATION_RAD_S",
-    "MIN_HINGE_QUALITY",
-    "MIN_SIGN_MARGIN",
     "SIDES",
-    "SIGN_GYR_MAX_RAD_S",
-    "SIGN_MAX_SAMPLES",
-    "SIGN_TIE_FRACTION",
-    "STATIC_ACC_TOL_M_S2",
-    "STATIC_GYR_MAX_RAD_S",
     "Calibration",
     "align_axis",
     "auto_calibration",
