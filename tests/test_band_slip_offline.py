@@ -17,6 +17,7 @@ from hypothesis import strategies as st
 
 from armtrack.kinematics import elbow2dof as E
 from armtrack.kinematics import heading_model as hm
+from armtrack.kinematics.elbow2dof import offline as E_offline
 from armtrack.pipeline.process import process_recording
 from armtrack.sources.simulator import SimConfig, simulate
 
@@ -58,7 +59,7 @@ def test_offline_correction_splits_at_a_slide_and_says_so(motion, seed, at_s, mo
     # one set of axes for the whole recording (the correction before the split) is clearly worse:
     # 0.34 / 3.97 / 0.27 against 0.09 / 0.22 / 0.07 deg (it was 1.02 / 4.00 / 1.86 before the
     # orientation residual weighed the flexion twist's uncertainty, which two mountings make large)
-    monkeypatch.setattr(E, "slide_splits", lambda *a, **k: [])
+    monkeypatch.setattr(E_offline, "slide_splits", lambda *a, **k: [])  # where the correction looks it up
     _, err_one, _ = _run(motion, seed, cfg)
     assert np.mean(err_one[away]) > 2.5 * np.mean(err[away])
 
@@ -74,7 +75,7 @@ def test_short_recordings_are_one_part(monkeypatch):
     def boom(*a, **k):
         raise AssertionError("searched")
 
-    monkeypatch.setattr(E, "slide_splits", boom)
+    monkeypatch.setattr(E_offline, "slide_splits", boom)  # where the correction looks it up
     _run("random", 0, SimConfig(), seconds=2 * E.SLIDE_BLOCK_S - 5.0)  # no search below two blocks
 
 

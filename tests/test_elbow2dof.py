@@ -376,8 +376,9 @@ def test_online_elbow_that_barely_flexes_stays_within_target(seed):
 
 
 def _fake_fit(new_quality: float, kept_quality: float, calls: list):
-    """A stand-in for ``elbow2dof._fit``: the first fit identifies axes ``A``; later free fits do not
-    identify theirs (``B``) and explain ``new_quality``; a fit with axes given explains ``kept_quality``."""
+    """A stand-in for ``elbow2dof.fit._fit`` (patched as ``elbow2dof.online._fit``): the first fit
+    identifies axes ``A``; later free fits do not identify theirs (``B``) and explain ``new_quality``; a
+    fit with axes given explains ``kept_quality``."""
     from armtrack.kinematics.elbow2dof import Elbow2DofAxes
 
     ex, ey = np.eye(3)[0], np.eye(3)[1]
@@ -406,11 +407,12 @@ def test_online_window_that_does_not_identify_axes_keeps_them_unless_they_misfit
     """A re-fit whose window does not identify the axes keeps the ones in use (a rest, no forearm
     rotation) unless those leave far more of the window's relative rate unexplained (squared
     unexplained ratio > KEEP_UNEXPLAINED_RATIO): then the data contradict them."""
-    from armtrack.kinematics import elbow2dof as E
+    from armtrack.kinematics.elbow2dof import online as E_online
 
     calls: list = []
-    monkeypatch.setattr(E, "_fit", _fake_fit(new_q, kept_q, calls))
-    corr = E.OnlineElbowHeadingCorrector(0.02)
+    # patched where the online corrector looks it up (the package's re-export is not that name)
+    monkeypatch.setattr(E_online, "_fit", _fake_fit(new_q, kept_q, calls))
+    corr = E_online.OnlineElbowHeadingCorrector(0.02)
     n = 500  # 10 s of motion at 50 Hz: fits at 1.5, 3 and 6 s
     q = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
     w = np.tile([0.0, 0.0, 1.0], (n, 1))

@@ -78,13 +78,10 @@ from armtrack.core.quat import qconj_mult, qrotate, turn_heading
 from armtrack.kinematics import elbow2dof_model as em
 from armtrack.kinematics import heading_model as hm
 from armtrack.kinematics.axis import HingeAxes, moving_mask
-from armtrack.kinematics.elbow2dof import (
-    Elbow2DofAxes,
-    ElbowHeadingCorrection,
-    OnlineElbowHeadingCorrector,
-    correct_heading_elbow_offline,
-    decimation_stride,
-)
+from armtrack.kinematics.elbow2dof.fit import decimation_stride
+from armtrack.kinematics.elbow2dof.offline import correct_heading_elbow_offline
+from armtrack.kinematics.elbow2dof.online import OnlineElbowHeadingCorrector
+from armtrack.kinematics.elbow2dof.result import Elbow2DofAxes, ElbowHeadingCorrection
 from armtrack.kinematics.heading import HeadingCorrection, OnlineHeadingCorrector, correct_heading_offline
 from armtrack.kinematics.online_stage import OnlineStage
 

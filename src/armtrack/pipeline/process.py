@@ -32,7 +32,7 @@ from armtrack.estimation.report import ReportEstimator, arm_vector, elbow_angle_
 from armtrack.estimation.vqf_estimator import OnboardEstimator, VqfEstimator, offline_orientation
 from armtrack.kinematics.anthropometry import DEFAULT_HEIGHT_M
 from armtrack.kinematics.calibration import Calibration, auto_calibration
-from armtrack.kinematics.elbow2dof import Elbow2DofAxes
+from armtrack.kinematics.elbow2dof.result import Elbow2DofAxes
 from armtrack.kinematics.forward import arm_kinematics
 from armtrack.kinematics.heading import OnlineHeadingCorrector, correct_heading_offline
 from armtrack.kinematics.joint_model import OnlineElbowOrHingeCorrector, correct_heading_elbow_or_hinge
