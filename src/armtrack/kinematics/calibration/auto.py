@@ -43,7 +43,7 @@ from armtrack.kinematics.calibration.model import (
     mounting_twist,
     quat_segment_from_axes,
 )
-from armtrack.kinematics.elbow2dof import Elbow2DofAxes
+from armtrack.kinematics.elbow2dof.result import Elbow2DofAxes
 
 FloatArray = NDArray[np.float64]
 
