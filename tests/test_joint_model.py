@@ -2,17 +2,24 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from armtrack.core.quat import quat_from_axis_angle
 from armtrack.kinematics import axis as axis_module
 from armtrack.kinematics import elbow2dof_model as em
+from armtrack.kinematics import heading_model as hm
 from armtrack.kinematics.elbow2dof import correct_heading_elbow_offline
 from armtrack.kinematics.joint_model import (
+    HINGE_RATIO,
     HINGE_UNOBSERVED_INFORMATION_RAD_S,
     PARALLEL_AXES_COS,
     correct_heading_elbow_or_hinge,
+    hinge_explains,
 )
 from armtrack.pipeline.process import _orientations, process_recording
 from armtrack.sources.simulator import SimConfig, simulate
@@ -260,3 +267,57 @@ def test_biceps_curls_with_a_still_upper_arm_keep_the_2dof_result(monkeypatch, s
     assert r.model == "elbow" and "the hinge's axis is not observed" in r.note, r.note
     res = process_recording(rec, "default")
     assert _mae(res, "elbow_angle_deg", truth.elbow_angle_rad) < 2.0
+
+
+def _noise_residuals(rng, n_indep: int, extra_rms: float = 0.0) -> tuple[float, float]:
+    """``(r_hinge, r_2dof)`` (rad/s) of ``n_indep`` independent samples of isotropic relative-rate
+    noise (0.05 rad/s per component): the hinge leaves two components, the 2-DoF plane one; plus,
+    for the hinge, a rate ``extra_rms`` it does not allow (a pronation)."""
+    e = rng.normal(0.0, 0.05, size=(n_indep, 3))
+    r_h2 = np.mean(e[:, 0] ** 2 + e[:, 1] ** 2) + extra_rms**2
+    return float(np.sqrt(r_h2)), float(np.sqrt(np.mean(e[:, 0] ** 2)))
+
+
+@pytest.mark.parametrize("moving_s", [10.0, 60.0])
+def test_a_true_hinge_is_rejected_at_most_at_the_tests_level(moving_s):
+    """Isotropic noise alone leaves the hinge twice the 2-DoF model's squared residual in expectation;
+    the choice rejects a true hinge at about :data:`HINGE_REJECT_LEVEL`'s complement (1 %), where
+    comparing at the mean (the rule before round 16) rejected it about half the time."""
+    rng = np.random.default_rng(0)
+    n = round(moving_s / hm.CORRELATION_TIME_S)
+    pairs = [_noise_residuals(rng, n) for _ in range(2000)]
+    rejected = np.mean([not hinge_explains(r_h, r_e, moving_s) for r_h, r_e in pairs])
+    at_mean = np.mean([r_h**2 > HINGE_RATIO * r_e**2 for r_h, r_e in pairs])
+    assert rejected <= 0.025
+    assert 0.3 < at_mean < 0.7
+
+
+@pytest.mark.parametrize("moving_s", [10.0, 60.0])
+def test_a_pronating_forearm_rejects_the_hinge(moving_s):
+    """A forearm turning about its own axis at 0.3 rad/s rms (less than a Myo arm's; simulated Myo
+    motions: ratios 23-1400) leaves the hinge a residual the noise cannot explain."""
+    rng = np.random.default_rng(1)
+    n = round(moving_s / hm.CORRELATION_TIME_S)
+    pairs = [_noise_residuals(rng, n, extra_rms=0.3) for _ in range(200)]
+    assert not any(hinge_explains(r_h, r_e, moving_s) for r_h, r_e in pairs)
+
+
+@given(
+    st.floats(0.01, 1.0),
+    st.floats(0.5, 20.0),
+    st.floats(1.0, 600.0),
+    st.floats(1.0, 600.0),
+)
+def test_more_motion_never_lets_a_rejected_hinge_stand(r_e, ratio, s_short, s_long):
+    """The threshold tightens as the motion grows (more samples, a sharper test): a hinge rejected on
+    less motion is rejected on more at the same ratio; and a hinge at the mean ratio always stands."""
+    s_short, s_long = sorted((s_short, s_long))
+    r_h = math.sqrt(ratio) * r_e
+    if not hinge_explains(r_h, r_e, s_short):
+        assert not hinge_explains(r_h, r_e, s_long)
+    assert hinge_explains(math.sqrt(HINGE_RATIO) * r_e, r_e, s_short)
+
+
+def test_no_motion_leaves_nothing_to_compare():
+    assert not hinge_explains(float("nan"), 0.1, 30.0)
+    assert not hinge_explains(0.1, float("nan"), 30.0)

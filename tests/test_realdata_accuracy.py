@@ -116,3 +116,20 @@ def test_openaxes_online_keeps_a_horizontal_axis_sign(run):
     q_u, q_f = anchors.armtrack_online(tr)
     err = metrics.joint_angle_error_deg(tr.t, q_u, q_f, tr.q_true_upper, tr.q_true_forearm, tr.valid)
     assert err < 1.0, f"{tr.name}: online {err:.2f} deg"
+
+
+def test_a_rigid_hinge_played_backwards_stays_on_the_hinge_filter_online(rigid):
+    """DIODEM rigid s2-s3 played backwards (a motion no filter was started on): the online choice's
+    residual comparison used to sit at the hinge's own expectation and took the 2-DoF filter for 12 s
+    (1.98 deg, the hinge filter alone 1.27); the test against the noise keeps the hinge."""
+    from bench.accuracy import anchors, metrics, variants
+
+    from armtrack.kinematics.joint_model import OnlineElbowOrHingeCorrector
+
+    tr = variants.time_reversed(rigid[0])
+    q_u, q_f = anchors.vqf_pair(tr)
+    corr = OnlineElbowOrHingeCorrector(tr.dt)
+    q_c = corr.process(q_u, q_f, tr.upper.gyr, tr.forearm.gyr, tr.upper.acc, tr.forearm.acc, t=tr.t)
+    err = metrics.relative_error_deg(tr.t, q_u, q_c, tr.q_true_upper, tr.q_true_forearm, tr.valid)
+    assert corr.model_s["elbow"] < 2.0 and corr.model_s["hinge"] > 50.0
+    assert err < 1.4, f"{tr.name}: online default {err:.2f} deg"

@@ -15,11 +15,13 @@ velocity ``w_rel = R(q_upper_from_forearm) w_f - w_u`` (upper
 frame, moving samples): the 2-DoF model allows ``w_rel`` in the plane of ``j1`` and ``R j2``, the hinge
 only along ``j_u``; the rms of the rest is each model's residual (rad/s, :func:`unexplained_rate_rms`).
 The hinge's residual has two components (perpendicular to a line), the 2-DoF's one (normal to a plane),
-so with the same isotropic noise ``r_hinge^2 = 2 r_2dof^2``: the hinge is taken when
-``r_hinge^2 <= 2 r_2dof^2``, i.e. when it explains the motion at least as well per constrained
-component. The 2-DoF model has one degree of freedom more, so with a right heading and real
-pronation its residual is far the smaller (simulated Myo flexion with pronation: 0.02 vs 0.35 rad/s);
-the hinge wins on a hinge, and where the 2-DoF result went wrong (the OpenAXES robot hinge: 2-DoF
+so with the same isotropic noise ``r_hinge^2 = 2 r_2dof^2`` in expectation: the hinge is taken when
+``r_hinge^2 <= 2 r_2dof^2``, i.e. when it explains the motion at least as well per constrained component.
+(Online, where the 2-DoF fit does not explain its own motion within its noise model, the hinge is taken unless
+the motion rejects it: :func:`hinge_explains`, an F test; see :class:`OnlineElbowOrHingeCorrector`.) The 2-DoF
+model has one degree of freedom more, so with a right heading and real pronation its residual is far the
+smaller (simulated Myo flexion with pronation: 0.02 vs 0.35 rad/s); the hinge wins on a hinge, and where the
+2-DoF result went wrong (the OpenAXES robot hinge: 2-DoF
 alone 1.5 / 41 / 1.9 deg, the selection 1.1 / 1.1 / 1.0). Otherwise the 2-DoF result stands with its
 warning (a Myo forearm that flexes without pronating: the 2-DoF prior of the pronation axis along the
 band's x still gives the right answer there). A hinge whose axis in one frame is not observed at all
@@ -72,6 +74,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.stats import f as f_dist
 
 from armtrack.core.arrays import median_step
 from armtrack.core.quat import qconj_mult, qrotate, turn_heading
@@ -88,9 +91,12 @@ from armtrack.kinematics.online_stage import OnlineStage
 FloatArray = NDArray[np.float64]
 
 
-#: The hinge is taken when ``r_hinge^2 <= HINGE_RATIO * r_2dof^2`` (module docstring: two constrained
-#: components against one), offline and online.
+#: Under the hinge with isotropic noise ``r_hinge^2 = HINGE_RATIO * r_2dof^2`` in expectation (module
+#: docstring: two constrained components against one).
 HINGE_RATIO = 2.0
+#: Online, where the 2-DoF fit fails its own noise model, the hinge is given up only where the relative
+#: rate rejects it at this level (:func:`hinge_explains`).
+HINGE_REJECT_LEVEL = 0.99
 
 #: Below this hinge ``information_rad_s`` (rad/s, ~0.9 deg/s: the rate gyroscope noise and soft tissue
 #: give a segment that does not turn) one of the hinge's axes is not observed at all, and its heading,
@@ -309,6 +315,36 @@ def _model_residual2(q_u, q_f, w_u, w_f, j1, j2) -> tuple[FloatArray, NDArray[np
     return np.sum(e**2, axis=1), moving_mask(w_u, w_f)
 
 
+def hinge_explains(r_hinge: float, r_elbow: float, moving_s: float) -> bool:
+    """Whether the unexplained relative rates (:func:`unexplained_rate_rms`, rad/s) leave the hinge
+    standing against the 2-DoF elbow, from ``moving_s`` seconds of motion: they do not reject it.
+
+    Under the hinge with isotropic noise ``r_hinge^2 / (HINGE_RATIO r_2dof^2)`` is a ratio of mean
+    squares with ``2 n`` and ``n`` degrees of freedom, ``n = moving_s / CORRELATION_TIME_S`` independent
+    samples per component (:data:`armtrack.kinematics.heading_model.CORRELATION_TIME_S`): an F
+    variable of mean 1. The hinge is rejected where the ratio lies beyond its
+    :data:`HINGE_REJECT_LEVEL` quantile (a minute of motion: 1.73; ten seconds: 4.4). Comparing at the
+    mean itself (``r_hinge^2 <= HINGE_RATIO r_2dof^2``) makes the choice on a true hinge a coin flip:
+    a rigid hinge played backwards (DIODEM s2-s3), whose 2-DoF re-fits did not explain their motion,
+    ran on the 2-DoF filter for 12 of 59 s, its ratio 1.6-2.3 against 2, at 2.5-5.7 deg where the
+    hinge filter gave 0.7-1.1. A real elbow's pronation leaves the hinge a ratio
+    ``r_hinge^2 / r_2dof^2`` of 23-1400 (simulated Myo motions); but where the 2-DoF model holds, a
+    forearm that pronates little (drinking) is a hinge to this test, and the 2-DoF heading is the
+    better one (simulated: 21 of 300 online cases worse by 0.3-2.1 deg with the test applied there),
+    so the online choice uses it only where the 2-DoF fit fails its own noise model. False where a
+    rate is ``nan`` (no motion: nothing to compare).
+    """
+    if not (math.isfinite(r_hinge) and math.isfinite(r_elbow)):
+        return False
+    n = max(moving_s / hm.CORRELATION_TIME_S, 1.0)
+    return r_hinge**2 <= HINGE_RATIO * r_elbow**2 * float(f_dist.ppf(HINGE_REJECT_LEVEL, 2 * n, n))
+
+
+def moving_seconds(gyr_upper: FloatArray, gyr_forearm: FloatArray, step_s: float) -> float:
+    """Seconds of motion (:func:`armtrack.kinematics.axis.moving_mask`) in samples ``step_s`` apart."""
+    return float(np.count_nonzero(moving_mask(gyr_upper, gyr_forearm))) * step_s
+
+
 def unexplained_rate_rms(
     q_world_from_upper: FloatArray,
     q_world_from_forearm: FloatArray,
@@ -367,9 +403,12 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
     the output is the forearm corrected by the one whose model explains the last
     :data:`CHOICE_WINDOW_S` of motion: the unexplained relative rate of each (:func:`unexplained_rate_rms`
     with that filter's axes and its own heading at each sample), the hinge when
-    ``r_hinge^2 <= HINGE_RATIO * r_2dof^2``, as offline. The choice is re-made every
-    :data:`CHOICE_EVERY_S` and whenever a filter starts or re-fits. With pronation the 2-DoF model
-    explains the motion far better (simulated Myo arm: the 2-DoF filter throughout); on a joint that
+    ``r_hinge^2 <= HINGE_RATIO * r_2dof^2``, as offline; but where the 2-DoF filter's latest re-fit does
+    not explain its own motion within its noise model (:attr:`OnlineElbowHeadingCorrector.fit_residual`
+    > 1), the hinge unless the motion rejects it (:func:`hinge_explains`): comparing at the
+    expectation is a coin flip on a true hinge, and the 2-DoF model is then in doubt too. The choice is
+    re-made every :data:`CHOICE_EVERY_S` and whenever a filter starts or re-fits. With pronation the 2-DoF
+    model explains the motion far better (simulated Myo arm: the 2-DoF filter throughout); on a joint that
     moves as a hinge, and where the 2-DoF filter's Myo-mounting priors do not hold, the hinge wins.
     Where the 2-DoF filter's axes are parallel (:data:`PARALLEL_AXES_COS`) the choice is the hinge,
     as offline (a synthetic hinge whose axis satisfies both band priors: 5.7 -> 1.4 deg over 10-60 s,
@@ -563,7 +602,13 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
         if axes_parallel(ea) and ha.excited:
             self._choice = "hinge"  # the 2-DoF axes are a hinge's, as offline
         elif math.isfinite(r_elbow) and math.isfinite(r_hinge):
-            hinge = r_hinge**2 <= HINGE_RATIO * r_elbow**2
+            if self.elbow.fit_residual > 1.0:
+                # the 2-DoF fit does not explain its own motion within its noise model: the simpler
+                # model, the hinge, stands unless the motion rejects it (a coin flip at the expectation
+                # otherwise, on a true hinge); a 2-DoF fit that does explain it keeps the expectation
+                hinge = hinge_explains(r_hinge, r_elbow, moving_seconds(w_u, w_f, self._stride * self.dt_s))
+            else:
+                hinge = r_hinge**2 <= HINGE_RATIO * r_elbow**2
             if hinge and self.elbow.fit_residual <= 1.0:
                 # a 2-DoF fit that explains its motion: the hinge does not overturn its heading (a
                 # horizontal hinge axis also fits the heading half a turn away); the headings now, as
