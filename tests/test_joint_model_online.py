@@ -8,7 +8,7 @@ import pytest
 from armtrack.core.quat import qconj, qmult, turn_heading
 from armtrack.kinematics.elbow2dof import OnlineElbowHeadingCorrector
 from armtrack.kinematics.elbow_range import LeastFlexionHeading
-from armtrack.kinematics.joint_model import PARALLEL_AXES_COS, OnlineElbowOrHingeCorrector
+from armtrack.kinematics.joint_model import PARALLEL_AXES_COS, OnlineElbowOrHingeCorrector, axes_parallel
 from armtrack.pipeline.process import online_model_note, process_recording
 from armtrack.sources.simulator import simulate
 from test_heading_synth import make, rel_error_deg
@@ -35,22 +35,29 @@ def test_a_hinge_with_non_myo_axes_is_corrected_by_the_hinge_filter():
 def test_a_2dof_output_that_fails_its_own_model_is_not_used_before_the_hinge_starts():
     """A hinge with random axes: the 2-DoF filter starts seconds before the hinge filter, on band
     priors that do not hold, and its re-fits do not explain the motion they were fitted on within
-    its noise model: until the hinge filter starts the output is the start heading's, not a
-    correction, and says so (before: the 2-DoF filter's, 72 deg off)."""
+    its noise model: until the hinge filter starts the output is uncorrected, and says so (before:
+    the 2-DoF filter's, 72 deg off). Uncorrected carries the start heading (the least-flexion
+    guess), held from the elbow's first fit, except while that fit puts both axes on one line (a
+    hinge, which no Myo arm gives): then the 6D heading itself."""
     s = make(seed=4, seconds=12.0, dt=0.02, dof=1)
     corr = OnlineElbowOrHingeCorrector(0.02)
-    out = [corr.update(*row) for row in zip(s.q_u, s.q_f, s.gyr_u, s.gyr_f, strict=True)]
+    out, hinge_fit = [], []
+    for row in zip(s.q_u, s.q_f, s.gyr_u, s.gyr_f, strict=True):
+        out.append(corr.update(*row))
+        hinge_fit.append(corr.elbow.axes is not None and axes_parallel(corr.elbow.axes))
+    out, hinge_fit = np.array(out), np.array(hinge_fit)
     started_e, started_h = corr.elbow.started_at_s, corr.hinge.started_at_s
     assert started_e is not None and started_h is not None and started_e + 2.0 < started_h
     before = s.t < s.t[0] + started_h
-    turn = qmult(np.array(out)[before], qconj(s.q_f[before]))  # a turn about the vertical only
+    turn = qmult(out[before], qconj(s.q_f[before]))  # a turn about the vertical only
     np.testing.assert_allclose(turn[:, 1:3], 0.0, atol=1e-12)
-    held = s.t[before] > s.t[0] + started_e + 0.1  # the start heading is held from the elbow's first fit
+    held = before & (s.t > s.t[0] + started_e + 0.1)  # the start heading is held from the first fit
+    guess = held & ~hinge_fit
+    assert (held & hinge_fit).any()  # this seed's fits put both axes on one line before the hinge starts
     np.testing.assert_allclose(
-        np.array(out)[before][held],
-        turn_heading(s.q_f[before][held], corr.elbow.start_heading_rad),
-        atol=1e-12,
+        out[guess], turn_heading(s.q_f[guess], corr.elbow.start_heading_rad), atol=1e-12
     )
+    np.testing.assert_allclose(out[held & hinge_fit], s.q_f[held & hinge_fit], atol=1e-12)
     assert corr.started_at_s == pytest.approx(started_h) and corr.model_s["elbow"] == 0.0
     assert corr.switches[0][1] == "hinge" and corr.elbow.fit_residual > 1.0
 
@@ -76,9 +83,10 @@ def test_a_2dof_output_that_fits_its_model_is_used_before_the_hinge_starts():
 def test_a_started_correction_is_not_withdrawn_before_the_first_comparison():
     """A hinge with random axes whose first 2-DoF re-fit passes its check and a later one (before the
     hinge filter starts) does not: the output stays corrected (before: uncorrected again for 2.5 s,
-    while the note said the correction had started). Seed 19: the premise holds (a later re-fit's
-    residual 8.2), as it did for seed 6 before the twist prior took the least-flexion heading."""
-    s = make(seed=19, seconds=12.0, dt=0.02, dof=1)
+    while the note said the correction had started). Seed 10: the premise holds (a later re-fit's
+    residual 3.5), as it did for seed 6 before the twist prior took the least-flexion heading and for
+    seed 19 before a 2-DoF fit with parallel axes was no longer used (round 16)."""
+    s = make(seed=10, seconds=12.0, dt=0.02, dof=1)
     corr = OnlineElbowOrHingeCorrector(0.02)
     on, fits = [], []
     for row in zip(s.q_u, s.q_f, s.gyr_u, s.gyr_f, strict=True):
@@ -230,7 +238,9 @@ def test_a_bad_sample_fed_to_update_is_refused_and_leaves_no_trace(which):
 def test_the_online_choice_takes_the_hinge_when_the_2dof_axes_are_parallel():
     """The hinge of ``test_joint_model.PARALLEL_R0``: the online 2-DoF filter's axes end up parallel,
     and its residual alone made the choice switch back and forth (before: 5.7 deg over 10-60 s, four
-    switches); with parallel 2-DoF axes the choice is the hinge, once."""
+    switches); with parallel 2-DoF axes the choice is the hinge, once, and (round 16) the 2-DoF
+    output, a hinge written with two axes whose heading its constraint does not observe, is not used
+    before the hinge filter starts."""
     from test_joint_model import PARALLEL_R0
 
     s = make(seed=1, seconds=60.0, dt=0.02, dof=1, upper_amp=0.3, j_u=np.array([0.0, 1, 0]), r0=PARALLEL_R0)
@@ -238,7 +248,7 @@ def test_the_online_choice_takes_the_hinge_when_the_2dof_axes_are_parallel():
     q = c.process(s.q_u, s.q_f, s.gyr_u, s.gyr_f, t=s.t)
     err = rel_error_deg(s.q_u, q, s.q_u_true, s.q_f_true)
     assert abs(c.elbow.axes.carrying_cos) > PARALLEL_AXES_COS
-    assert [m for _, m in c.switches] == ["elbow", "hinge"] and c.switches[1][0] < 7.0
+    assert [m for _, m in c.switches] == ["hinge"] and c.switches[0][0] < 7.0
     assert np.mean(err[s.t > 10]) < 2.0
 
 

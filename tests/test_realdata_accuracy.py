@@ -133,3 +133,22 @@ def test_a_rigid_hinge_played_backwards_stays_on_the_hinge_filter_online(rigid):
     err = metrics.relative_error_deg(tr.t, q_u, q_c, tr.q_true_upper, tr.q_true_forearm, tr.valid)
     assert corr.model_s["elbow"] < 2.0 and corr.model_s["hinge"] > 50.0
     assert err < 1.4, f"{tr.name}: online default {err:.2f} deg"
+
+
+def test_a_vertical_hinge_whose_axes_are_never_identified_keeps_its_6d_heading_online():
+    """OpenAXES circle-100 played backwards: the hinge filter never starts (its axes are never
+    identified), and the 2-DoF filter's fits put both axes on the hinge's line, where its constraint
+    does not observe the heading: its output, the least-flexion guess, was 35 deg off; the online
+    default now stays uncorrected, the 6D heading, as `--joint hinge` does."""
+    from bench.accuracy import anchors, data, metrics, variants
+
+    from armtrack.kinematics.joint_model import OnlineElbowOrHingeCorrector
+
+    tr = variants.time_reversed(next(t for t in data.load_openaxes() if t.name.endswith("circle-100")))
+    q_u, q_f = anchors.vqf_pair(tr)
+    corr = OnlineElbowOrHingeCorrector(tr.dt)
+    q_c = corr.process(q_u, q_f, tr.upper.gyr, tr.forearm.gyr, tr.upper.acc, tr.forearm.acc, t=tr.t)
+    err = metrics.joint_angle_error_deg(tr.t, q_u, q_c, tr.q_true_upper, tr.q_true_forearm, tr.valid)
+    base = metrics.joint_angle_error_deg(tr.t, q_u, q_f, tr.q_true_upper, tr.q_true_forearm, tr.valid)
+    assert not corr.initialized and corr.model_s == {"elbow": 0.0, "hinge": 0.0}
+    assert err == pytest.approx(base, abs=1e-9) and err < 1.5

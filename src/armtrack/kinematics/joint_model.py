@@ -425,9 +425,11 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
     has not started, or too few samples have both correcting) the 2-DoF filter's output is used only
     where its latest re-fit explains the motion it was fitted on within its own noise model
     (:attr:`OnlineElbowHeadingCorrector.fit_residual` <= 1, the offline check's rule; once accepted it
-    stays in use until the comparison decides, so a started correction is not withdrawn); else the
-    hinge filter's, else none: reported as uncorrected, with only the 2-DoF filter's least-flexion start
-    heading (:attr:`OnlineElbowHeadingCorrector.start_heading_rad`) applied. On a Myo arm its band
+    stays in use until the comparison decides, so a started correction is not withdrawn) and does not
+    put both axes on one line (:meth:`_elbow_is_hinge`, round 16); else the hinge filter's, else
+    none: reported as uncorrected, with only the 2-DoF filter's least-flexion start heading
+    (:attr:`OnlineElbowHeadingCorrector.start_heading_rad`) applied, or none while its fit is
+    parallel. On a Myo arm its band
     priors make the first fits right and they pass (simulated arms, 8 motions, rigid and soft:
     <= 0.43); on IMUs mounted otherwise a first 2-DoF output 50-120 deg off fails it (real hinges:
     3.4-37 on three DIODEM pairs throughout, 18 on the first fit of a fourth; the pairs whose first
@@ -535,8 +537,9 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
         if self.elbow.initialized and not self._elbow_accepted:
             # before the first comparison the 2-DoF output is used once a re-fit of it has explained the
             # motion it was fitted on within its noise model (the offline check's rule; nan, no motion:
-            # nothing against it), and kept from then on: a started correction is not withdrawn
-            self._elbow_accepted = not self.elbow.fit_residual > 1.0
+            # nothing against it), and kept from then on: a started correction is not withdrawn; not
+            # a fit with parallel axes, whose heading its constraint does not observe (below)
+            self._elbow_accepted = not self.elbow.fit_residual > 1.0 and not self._elbow_is_hinge()
         model = self._model_in_use()
         if model != self.model:
             if model is not None:
@@ -544,7 +547,9 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
             self.model = model
         self.initialized = model is not None
         if model is None:
-            self.delta_rad = self.elbow.start_heading_rad
+            # uncorrected: the least-flexion start heading (bands along the limb assumed), or none where
+            # the 2-DoF fit says the joint is a hinge written with two axes, which no Myo arm gives
+            self.delta_rad = 0.0 if self._elbow_is_hinge() else self.elbow.start_heading_rad
         else:
             f = self.elbow if model == "elbow" else self.hinge
             self.delta_rad = float(f.delta_rad)
@@ -556,6 +561,15 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
         self._moves_seen = {"elbow": len(self.elbow.axes_moves), "hinge": len(self.hinge.axes_moves)}
         self._clock.mark(self.initialized)
         return turn_heading(q_f, self.delta_rad)
+
+    def _elbow_is_hinge(self) -> bool:
+        """Whether the 2-DoF filter's latest fit put its two axes on one line (:func:`axes_parallel`):
+        its constraint ``a1 . Rz(delta) a2 = c`` then hardly depends on the heading, and its heading is
+        its prior's, the least-flexion guess, whose premise (bands along the limb, as a Myo sits) such
+        a fit contradicts (simulated Myo elbows: the axes 53-85 deg apart). OpenAXES played
+        backwards, whose hinge filter never starts: the 2-DoF output 35-44 deg off, the 6D heading
+        1.2 (round 16)."""
+        return self.elbow.axes is not None and axes_parallel(self.elbow.axes)
 
     @property
     def axes_identified(self) -> bool | None:
