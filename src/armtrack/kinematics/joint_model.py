@@ -14,20 +14,20 @@ hinge correction, and compares how well each corrected result explains the measu
 velocity ``w_rel = R(q_upper_from_forearm) w_f - w_u`` (upper
 frame, moving samples): the 2-DoF model allows ``w_rel`` in the plane of ``j1`` and ``R j2``, the hinge
 only along ``j_u``; the rms of the rest is each model's residual (rad/s, :func:`unexplained_rate_rms`).
-The hinge's residual has two components (perpendicular to a line), the 2-DoF's one (normal to a plane),
-so with the same isotropic noise ``r_hinge^2 = 2 r_2dof^2`` in expectation: the hinge is taken when
+The hinge's residual has two components (perpendicular to a line), the 2-DoF's one (normal to a plane), so
+with the same isotropic noise ``r_hinge^2 = 2 r_2dof^2`` in expectation: the hinge is taken when
 ``r_hinge^2 <= 2 r_2dof^2``, i.e. when it explains the motion at least as well per constrained component.
-(Online, where the 2-DoF fit does not explain its own motion within its noise model, the hinge is taken unless
-the motion rejects it: :func:`hinge_explains`, an F test; see :class:`OnlineElbowOrHingeCorrector`.) The 2-DoF
-model has one degree of freedom more, so with a right heading and real pronation its residual is far the
-smaller (simulated Myo flexion with pronation: 0.02 vs 0.35 rad/s); the hinge wins on a hinge, and where the
-2-DoF result went wrong (the OpenAXES robot hinge: 2-DoF
-alone 1.5 / 41 / 1.9 deg, the selection 1.1 / 1.1 / 1.0). Otherwise the 2-DoF result stands with its
+(Online, where the 2-DoF fit does not explain its own motion within its noise model, the hinge is taken
+unless the motion rejects it: :func:`hinge_explains`, an F test; see
+:class:`OnlineElbowOrHingeCorrector`.) The 2-DoF model has one degree of freedom more, so with a right
+heading and real pronation its residual is far the smaller (simulated Myo flexion with pronation: 0.02 vs
+0.35 rad/s); the hinge wins on a hinge, and where the 2-DoF result went wrong (the OpenAXES robot hinge:
+2-DoF alone 1.5 / 41 / 1.9 deg, the selection 1.1 / 1.1 / 1.0). Otherwise the 2-DoF result stands with its
 warning (a Myo forearm that flexes without pronating: the 2-DoF prior of the pronation axis along the
-band's x still gives the right answer there). A hinge whose axis in one frame is not observed at all
-(that segment never turns: biceps curls with the upper arm held still) is not taken on its residual
-either (:data:`HINGE_UNOBSERVED_INFORMATION_RAD_S`): its heading aligns an arbitrary axis. Which model
-was used, and both residuals, are reported (``model``, ``note``).
+band's x still gives the right answer there). A hinge whose axis in one frame is not observed at all (that
+segment never turns: biceps curls with the upper arm held still) is not taken on its residual either
+(:data:`HINGE_UNOBSERVED_INFORMATION_RAD_S`): its heading aligns an arbitrary axis. Which model was used,
+and both residuals, are reported (``model``, ``note``).
 
 When the 2-DoF axes *are* identified, the 2-DoF result is first checked on the recording's most
 informative minute (:data:`CHECK_BLOCK_S`, at :data:`CHECK_RATE_HZ`): where it explains that minute's
