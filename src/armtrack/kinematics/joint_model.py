@@ -619,15 +619,15 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
             if self.elbow.fit_residual > 1.0:
                 # the 2-DoF fit does not explain its own motion within its noise model: the simpler
                 # model, the hinge, stands unless the motion rejects it (a coin flip at the expectation
-                # otherwise, on a true hinge); a 2-DoF fit that does explain it keeps the expectation
+                # otherwise, on a true hinge)
                 hinge = hinge_explains(r_hinge, r_elbow, moving_seconds(w_u, w_f, self._stride * self.dt_s))
             else:
                 hinge = r_hinge**2 <= HINGE_RATIO * r_elbow**2
-            if hinge and self.elbow.fit_residual <= 1.0:
-                # a 2-DoF fit that explains its motion: the hinge does not overturn its heading (a
-                # horizontal hinge axis also fits the heading half a turn away); the headings now, as
-                # each filter's re-fit (which re-makes this choice) may have flipped it
-                gap = hm.heading_gap_rad(self.hinge.delta_rad, self.elbow.delta_rad)
-                hinge = gap <= ONLINE_MIRROR_GAP_RAD
+                if hinge and self.elbow.fit_residual <= 1.0:
+                    # a 2-DoF fit that explains its motion: the hinge does not overturn its heading (a
+                    # horizontal hinge axis also fits the heading half a turn away); the headings now,
+                    # as each filter's re-fit (which re-makes this choice) may have flipped it
+                    gap = hm.heading_gap_rad(self.hinge.delta_rad, self.elbow.delta_rad)
+                    hinge = gap <= ONLINE_MIRROR_GAP_RAD
             self._choice = "hinge" if hinge else "elbow"
         return True
