@@ -12,6 +12,13 @@ recordings that no parameter was chosen on (diagnosis only, nothing in armtrack 
   conjugated; a method that assumes which side is which shows it here);
 * **time reversed**: the recording played backwards (gyroscopes negated, the truth reversed with it):
   the same joint and mounting doing the reverse motion, which no filter was ever started on;
+* **remounted**: each IMU's frame turned by a fixed random rotation (drawn from the recording's name),
+  its samples and truth with it: the same motion measured by sensors strapped on otherwise, so that a
+  result resting on the recordings' axis-aligned mounts (an axis fit started on a coordinate axis, a
+  6D filter's initial heading taken from the sensor's x) shows. On DIODEM (the relative metric, whose
+  truth is in the segment frames) the two rotations are independent; OpenAXES's metric compares
+  rotation angles of the relative orientation, which are invariant only under one rotation applied to
+  both sides (its truth is not in the IMU frames), so there both IMUs are turned alike;
 * **50 Hz** (the Myo's rate): DIODEM resampled to 50 Hz instead of the bench's 100 Hz (truth aligned
   with the same convention), OpenAXES from 125 Hz, so a constant counted in samples instead of
   seconds shows.
@@ -28,13 +35,15 @@ from __future__ import annotations
 
 import argparse
 import sys
+import zlib
 from dataclasses import replace
 
 import numpy as np
 from bench.accuracy import anchors, data
 from bench.accuracy.run import score_pair
+from scipy.spatial.transform import Rotation
 
-from armtrack.core.quat import slerp_series
+from armtrack.core.quat import qmult, slerp_series
 
 T0_S = (15.0, 30.0)
 METHODS = (
@@ -102,6 +111,38 @@ def time_reversed(tr: data.PairTrial) -> data.PairTrial:
     )
 
 
+def remounted(tr: data.PairTrial, seed: int | None = None) -> data.PairTrial:
+    """``tr`` measured by IMUs turned on their segments by fixed random rotations (module docstring).
+
+    A sensor frame turned by ``R`` (``v_new = R^T v``) reads ``R^T acc``, ``R^T gyr``, and its
+    orientation is ``q_world_from_sensor R``; its truth is turned the same way, so a perfect estimate
+    still scores 0. ``seed`` defaults to one drawn from the recording's name (reproducible). Where the
+    metric is ``"joint_angle"`` both IMUs get the same rotation (module docstring).
+    """
+    if seed is None:
+        seed = zlib.crc32(tr.name.encode())
+    rng = np.random.default_rng(seed)
+    rot_u = Rotation.random(random_state=rng)
+    rot_f = Rotation.random(random_state=rng) if tr.metric == "relative" else rot_u
+
+    def turned(imu: data.Imu, rot: Rotation) -> data.Imu:
+        m = rot.as_matrix()
+        return data.Imu(imu.acc @ m, imu.gyr @ m)  # rows: (m^T v)^T = v^T m
+
+    def q_of(rot: Rotation) -> np.ndarray:
+        x, y, z, w = rot.as_quat()
+        return np.array([w, x, y, z])  # scalar first
+
+    return replace(
+        tr,
+        name=f"{tr.name} remounted",
+        upper=turned(tr.upper, rot_u),
+        forearm=turned(tr.forearm, rot_f),
+        q_true_upper=qmult(tr.q_true_upper, q_of(rot_u)),
+        q_true_forearm=qmult(tr.q_true_forearm, q_of(rot_f)),
+    )
+
+
 def at_50_hz(tr: data.PairTrial) -> data.PairTrial:
     """``tr`` resampled to 50 Hz: IMU samples linearly, the truth by slerp, at the same instants
     (OpenAXES: its truth is synchronised sample by sample, so no convention shift is involved)."""
@@ -125,6 +166,7 @@ def variants(trials: list[data.PairTrial]) -> list[data.PairTrial]:
     for tr in trials:
         out.append(swapped(tr))
         out.append(time_reversed(tr))
+        out.append(remounted(tr))
         if tr.meta.get("dataset") == "openaxes":
             out.append(at_50_hz(tr))
         for t0 in T0_S:

@@ -1,0 +1,90 @@
+"""The benchmark's held-out variants are the same physical motion re-measured (synthetic trials; no
+../shared/data needed)."""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+pytest.importorskip("pandas")
+from bench.accuracy import data, metrics, variants  # noqa: E402
+
+from armtrack.core.quat import qmult, qrotate  # noqa: E402
+
+
+def _trial(metric: str, name: str = "synthetic pair", n: int = 50, seed: int = 0) -> data.PairTrial:
+    rng = np.random.default_rng(seed)
+    q = rng.normal(size=(2, n, 4))
+    q /= np.linalg.norm(q, axis=2, keepdims=True)
+    return data.PairTrial(
+        name=name,
+        t=np.arange(n) * 0.01,
+        upper=data.Imu(rng.normal(size=(n, 3)), rng.normal(size=(n, 3))),
+        forearm=data.Imu(rng.normal(size=(n, 3)), rng.normal(size=(n, 3))),
+        q_true_upper=q[0],
+        q_true_forearm=q[1],
+        valid=np.ones(n, dtype=bool),
+        metric=metric,
+    )
+
+
+def _frame_turn(before: data.Imu, after: data.Imu) -> np.ndarray:
+    return np.linalg.lstsq(before.gyr, after.gyr, rcond=None)[0]
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), metric=st.sampled_from(["relative", "joint_angle"]))
+def test_a_remounted_imu_measures_the_same_world_vectors(seed, metric):
+    tr = _trial(metric)
+    rm = variants.remounted(tr, seed)
+    for side in ("upper", "forearm"):
+        q0, q1 = getattr(tr, f"q_true_{side}"), getattr(rm, f"q_true_{side}")
+        for kind in ("acc", "gyr"):
+            v0, v1 = getattr(getattr(tr, side), kind), getattr(getattr(rm, side), kind)
+            np.testing.assert_allclose(qrotate(q1, v1), qrotate(q0, v0), atol=1e-12)
+            assert not np.allclose(v1, v0)  # the sensor frame did turn
+    # the truth as an estimate still scores 0
+    f = metrics.relative_error_deg if metric == "relative" else metrics.joint_angle_error_deg
+    args = (rm.t, rm.q_true_upper, rm.q_true_forearm, rm.q_true_upper, rm.q_true_forearm, rm.valid, 0.0)
+    assert f(*args) == pytest.approx(0.0, abs=1e-6)
+
+
+def test_joint_angle_trials_are_remounted_alike_and_relative_ones_independently():
+    """The rotation-angle metric is invariant only under one rotation conjugating the relative
+    orientation: a joint-angle trial's two IMUs turn alike, so that an estimate carrying the same
+    mounting offset on both sides (OpenAXES: its truth is not in the IMU frames), which scores 0
+    there, still scores 0 remounted."""
+    tr = _trial("joint_angle")
+    mount = np.array([np.cos(0.2), np.sin(0.2), 0.0, 0.0])  # 23 deg about x, on both IMUs
+    mounted = replace(
+        tr, q_true_upper=qmult(tr.q_true_upper, mount), q_true_forearm=qmult(tr.q_true_forearm, mount)
+    )
+    rm, est = variants.remounted(tr, 3), variants.remounted(mounted, 3)
+    for t, e in ((tr, mounted), (rm, est)):
+        err = metrics.joint_angle_error_deg(
+            t.t, e.q_true_upper, e.q_true_forearm, t.q_true_upper, t.q_true_forearm, t.valid, 0.0
+        )
+        assert err == pytest.approx(0.0, abs=1e-6)
+    np.testing.assert_allclose(
+        _frame_turn(tr.upper, rm.upper), _frame_turn(tr.forearm, rm.forearm), atol=1e-9
+    )
+    rel = variants.remounted(_trial("relative"), 3)
+    assert not np.allclose(_frame_turn(tr.upper, rel.upper), _frame_turn(tr.forearm, rel.forearm), atol=1e-3)
+
+
+def test_the_remounting_is_drawn_from_the_recordings_name():
+    a, b = variants.remounted(_trial("relative", "pair a")), variants.remounted(_trial("relative", "pair a"))
+    c = variants.remounted(_trial("relative", "pair b"))
+    np.testing.assert_array_equal(a.upper.gyr, b.upper.gyr)
+    assert not np.allclose(a.upper.gyr, c.upper.gyr)
+    assert a.name == "pair a remounted"
