@@ -152,3 +152,28 @@ def test_a_vertical_hinge_whose_axes_are_never_identified_keeps_its_6d_heading_o
     base = metrics.joint_angle_error_deg(tr.t, q_u, q_f, tr.q_true_upper, tr.q_true_forearm, tr.valid)
     assert not corr.initialized and corr.model_s == {"elbow": 0.0, "hinge": 0.0}
     assert err == pytest.approx(base, abs=1e-9) and err < 1.5
+
+
+@pytest.mark.skipif(not (DATA / "openaxes").is_dir(), reason="../shared/data/openaxes absent")
+def test_a_parallel_2dof_fit_gives_way_to_a_hinge_that_fits_even_with_unidentified_axes():
+    """OpenAXES circle-100 from 15 s (and remounted: the IMUs turned on their segments): the 2-DoF fit
+    puts both axes on one line, the hinge's own axes are not identified (information 0.003), and its
+    relative rate fits as well; the 2-DoF heading, the least-flexion guess with the pronation axis
+    along the forearm band's x, was 38 deg off. The hinge is taken (2.4 deg; remounted alike, the
+    rotation-angle metric's one invariance)."""
+    from bench.accuracy import anchors, data, metrics, variants
+
+    from armtrack.kinematics.joint_model import correct_heading_elbow_or_hinge
+
+    base = variants.late_start(next(t for t in data.load_openaxes() if t.name.endswith("circle-100")), 15.0)
+    for tr in (base, variants.remounted(base, 0)):
+        q_u, q_f = anchors.offline_pair(tr)
+        r = correct_heading_elbow_or_hinge(
+            tr.t, q_u, q_f, tr.upper.gyr, tr.forearm.gyr, tr.upper.acc, tr.forearm.acc
+        )
+        err = metrics.joint_angle_error_deg(
+            tr.t, q_u, r.q_world_from_forearm, tr.q_true_upper, tr.q_true_forearm, tr.valid
+        )
+        assert r.model == "hinge" and "from parallel, a hinge" in r.note, r.note
+        assert not r.hinge_axes.excited
+        assert err < 3.0, f"{tr.name}: {err:.2f} deg"

@@ -48,7 +48,12 @@ the largest part of them, ``r_h^2 / 2 r_2dof^2`` 1.05-1.42 where the hinge is th
   simulated Myo elbows 75-85 deg at the default 10 deg carrying angle, 53-70 deg at 20-25 deg with the
   bands twisted). Then ``a1 . Rz(delta) a2 = c`` hardly depends on the heading, and the
   2-DoF heading is loose (rigid s2-s3 2.17 deg against the hinge's 0.62). The hinge is taken (offline
-  and in the online choice) whenever its own axes are excited.
+  and in the online choice) whenever its own axes are excited; offline also where they are not but
+  its residual fits (``r_h^2 <= 2 r_2dof^2``): the parallel fit's heading is then its least-flexion
+  guess, which rests on the bands lying along the limb, and a fit that puts the forearm band's x on
+  the flexion axis contradicts that (OpenAXES circle-100 from 15 s, axis information 0.003: 2-DoF
+  38 deg, the hinge 2.4, with the IMUs turned on their segments 2.4-6.7). The rule for an unobserved
+  hinge below protects 2-DoF fits whose axes are apart (a Myo arm's), not parallel ones.
 * **A second axis that never turns** (:func:`armtrack.kinematics.elbow2dof_model.normalised_axis_rates`
   <= 1 for one axis): identified 2-DoF axes explain a hinge's motion within their noise model (the
   2-DoF plane contains the hinge line), so the check below would stop there; the hinge is compared
@@ -199,9 +204,10 @@ def correct_heading_elbow_or_hinge(
     )
     r_hinge = unexplained_rate_rms(q_u, hinge.q_world_from_forearm, w_u, w_f, ha.j_upper, None)
     figures = f"unexplained relative rate: hinge {r_hinge:.3f}, 2-DoF {r_elbow:.3f} rad/s rms"
-    hinge_by_axes = parallel and ha.excited  # the 2-DoF axes are a hinge's (PARALLEL_AXES_COS)
     observed = ha.information_rad_s >= HINGE_UNOBSERVED_INFORMATION_RAD_S  # false for nan
     hinge_fits = r_hinge**2 <= HINGE_RATIO * r_elbow**2
+    # the 2-DoF axes are a hinge's (PARALLEL_AXES_COS)
+    hinge_by_axes = parallel and (ha.excited or hinge_fits)
     if hinge_by_axes or (observed and hinge_fits):
         if hinge_by_axes:
             gap_deg = math.degrees(math.acos(min(1.0, abs(elbow.axes.carrying_cos))))
