@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -31,24 +32,52 @@ def test_axes_angle_is_sign_blind_and_measures_the_rotation(v, ang, flip):
     assert abs(heading._axes_angle(a, b) - ang) < 1e-6
 
 
-def test_unconfirmed_axes_are_not_used(monkeypatch):
-    """Fits that keep jumping by more than the consistency angle never start the correction."""
+def test_fits_that_never_agree_correct_provisionally_with_the_newest_one(monkeypatch):
+    """Fits that keep jumping by more than the consistency angle never confirm the axes; the
+    correction runs on the newest fit meanwhile (the 6D filters' relative heading starts anywhere, so
+    uncorrected is no better a guess), and every re-solve replaces it."""
     s = make(seed=21, seconds=20.0, dt=0.02)
     real = heading._estimate_axes
-    calls = []
+    fits = []
 
     def jumping(*a, **k):
         ax = real(*a, **k)
-        calls.append(1)
-        rot = quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), np.deg2rad(30.0) * (len(calls) % 2))
-        return dataclasses.replace(ax, j_forearm=qrotate(rot, ax.j_forearm))
+        rot = quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), np.deg2rad(30.0) * (len(fits) % 2))
+        fits.append(dataclasses.replace(ax, j_forearm=qrotate(rot, ax.j_forearm)))
+        return fits[-1]
 
     monkeypatch.setattr(heading, "_estimate_axes", jumping)
+    monkeypatch.setattr(heading, "correct_heading_offline", _no_refine(heading.correct_heading_offline))
     corr = heading.OnlineHeadingCorrector(0.02, dof=1)
     q = corr.process(*(getattr(s, n) for n in ARGS))
-    assert len(calls) >= 3  # several re-solves happened
-    assert not corr.initialized
-    np.testing.assert_allclose(q, s.q_f, atol=1e-12)  # output left uncorrected
+    assert len(fits) >= 3  # several re-solves happened
+    assert corr.initialized and not corr.axes_confirmed
+    assert heading._axes_angle(corr.axes, fits[-1]) < 1e-9  # the newest fit is the one in use
+    err = rel_error_deg(s.q_u, q, s.q_u_true, s.q_f_true)
+    raw = rel_error_deg(s.q_u, s.q_f, s.q_u_true, s.q_f_true)
+    late = s.t > 10
+    assert np.mean(err[late]) < 0.5 * np.mean(raw[late])
+
+
+def test_the_correction_starts_provisionally_at_the_first_excited_fit():
+    """A pair whose 6D headings start far apart: the first fit (5 s of motion) starts the correction,
+    the second confirms it; the seconds between are corrected, no longer uncorrected."""
+    s = make(seed=22, seconds=40.0, dt=0.02)
+    corr = heading.OnlineHeadingCorrector(0.02, dof=1)
+    states, out = [], []
+    for i in range(len(s.t)):
+        out.append(corr.update(*(getattr(s, n)[i] for n in ARGS)))
+        states.append((corr.initialized, corr.axes_confirmed))
+    first = next(i for i, (on, _) in enumerate(states) if on)
+    confirmed = next(i for i, (_, ok) in enumerate(states) if ok)
+    assert first < confirmed
+    assert corr.started_at_s == pytest.approx(s.t[first] - s.t[0], abs=0.021)
+    q = np.array(out)
+    err = rel_error_deg(s.q_u, q, s.q_u_true, s.q_f_true)
+    raw = rel_error_deg(s.q_u, s.q_f, s.q_u_true, s.q_f_true)
+    between = slice(first, confirmed)
+    assert np.mean(raw[between]) > 20.0  # the premise: uncorrected is far off there
+    assert np.mean(err[between]) < 0.5 * np.mean(raw[between])
 
 
 def test_consistent_axes_start_the_correction_after_the_second_fit():

@@ -35,8 +35,12 @@ refined on the corrected relative orientation (unless axes were given), and a gl
 heading; the filter restarts at the smoother's last value and recent drift rate. After the schedule
 it re-solves every :data:`ONLINE_REPEAT_S` of motion on the last :data:`ONLINE_WINDOW_S` only, so the
 axes follow a band that slid (a window that does not excite the axes changes nothing). Estimated axes are
-first used only once two successive fits agree within :data:`ONLINE_AXIS_CONSISTENCY_RAD` (an axis
-that still moves when more motion is added is not determined by the data yet). Once started, (1)
+*confirmed* once two successive fits agree within :data:`ONLINE_AXIS_CONSISTENCY_RAD` (an axis that
+still moves when more motion is added is not determined by the data yet); before, the correction
+runs *provisionally* on the newest excited fit, each re-solve replacing it: the two 6D filters'
+relative heading starts wherever the sensors happen to point, so leaving it uncorrected is no better a
+guess than an unconfirmed fit (DIODEM with its IMUs turned on their segments: 140-150 deg off
+uncorrected, the first fits' headings within 13 deg). Once confirmed, (1)
 during the schedule a fit that does not agree with the one before it does not replace the axes in use
 (the heading is re-solved with those): the gyroscope fit on a few seconds of soft-mounted motion has
 near-equal-cost minima far from the joint's axes; (2) at any re-solve, a fit whose corrected hinge
@@ -46,7 +50,7 @@ pair that leaves them closer is kept (a slid band's new axes fit the new data be
 A wrong early lock (poor first axes, an axis near vertical where the heading is unobservable) is so
 replaced within one schedule step. The re-solves cost O(history) at those instants only (the
 history is capped at the window once the schedule is done); every other sample is O(1). Before the
-first start the output is uncorrected. During rests the constraint brings nothing new, so ``delta``
+first excited fit the output is uncorrected. During rests the constraint brings nothing new, so ``delta``
 follows the drift model (its rate is held).
 """
 
@@ -115,9 +119,11 @@ ONLINE_WINDOW_S = 60.0
 ONLINE_RATE_WINDOW_S = 5.0
 #: Heading standard deviation (rad) given to the filter after a re-solve.
 ONLINE_RESTART_STD_RAD = np.deg2rad(2.0)
-#: Online axes are first used once two successive re-solves agree to within this angle (rad): twice
+#: Online axes are confirmed once two successive re-solves agree to within this angle (rad): twice
 #: the 3 deg axis noise of the heading model. An axis fit that still moves by more when 50 % more
-#: motion is added is not yet determined by the data, whatever its information figure says.
+#: motion is added is not yet determined by the data, whatever its information figure says; until
+#: then each re-solve takes the newest fit (a provisional correction), and the rules that keep the
+#: axes in use against a re-fit apply only to confirmed ones.
 ONLINE_AXIS_CONSISTENCY_RAD = 2 * hm.AXIS_NOISE_RAD
 
 #: Once started (1 DoF), a re-fit whose median angle between the corrected world directions of its two
@@ -383,7 +389,9 @@ class OnlineHeadingCorrector(OnlineStage):
     ``update(q_u, q_f, gyr_u, gyr_f, acc_u, acc_f)`` takes one sample of both sensors
     (``q_world_from_*`` (4,), rad/s, m/s^2) and returns the corrected ``q_world_from_forearm`` (4,);
     :meth:`process` does the same for ``(N, ·)`` arrays and returns ``(N, 4)``; :attr:`delta_rad` is
-    the current heading offset (rad), :attr:`initialized` whether the filter has started.
+    the current heading offset (rad), :attr:`initialized` whether the filter has started,
+    :attr:`axes_confirmed` whether two successive axis fits have agreed (before, the correction is
+    provisional).
     """
 
     def __init__(self, dt_s: float, dof: int = 2, axes: Axes | None = None) -> None:
@@ -423,6 +431,10 @@ class OnlineHeadingCorrector(OnlineStage):
         self._next_axis = 0
         self._due_s = ONLINE_AXIS_SCHEDULE_S[0]  # seconds of motion at which the next re-solve is due
         self._prev_fit: Axes | None = None
+        #: whether two successive axis fits have agreed (always, with given axes); before, the
+        #: correction runs on the newest fit (provisional)
+        self.axes_confirmed = self._given_axes is not None
+        self._was_confirmed = self.axes_confirmed
         self._rest = hm.RestTracker()
         self._axes_watch = hm.AxesMoveWatch()
 
@@ -471,19 +483,22 @@ class OnlineHeadingCorrector(OnlineStage):
                 return
             prev, self._prev_fit = self._prev_fit, axes
             in_schedule = self._next_axis <= len(ONLINE_AXIS_SCHEDULE_S)
-            if (not self.initialized or in_schedule) and (
-                prev is None or _axes_angle(prev, axes) > ONLINE_AXIS_CONSISTENCY_RAD
-            ):
-                if not self.initialized or self.axes is None:
-                    return  # estimate not yet confirmed by more data: keep the output uncorrected
+            agrees = prev is not None and _axes_angle(prev, axes) <= ONLINE_AXIS_CONSISTENCY_RAD
+            if not self.axes_confirmed:
+                # until two successive fits agree, each re-solve takes the newest fit: a provisional
+                # correction (the 6D filters' relative heading starts anywhere: uncorrected is no guess)
+                self.axes_confirmed = agrees
+            elif in_schedule and not agrees:
                 axes = self.axes  # not confirmed: re-solve the heading with the axes in use
+        confirmed = self._given_axes is not None or (self.initialized and self._was_confirmed)
+        self._was_confirmed = self.axes_confirmed
         refine = self._given_axes is None
         hc = correct_heading_offline(
             t, q_u, q_f, g_u, g_f, a_u, a_f, axes=axes, dof=self.dof, refine_axes=refine
         )
         if (
             refine
-            and self.initialized
+            and confirmed
             and self.axes is not None
             and axes is not self.axes
             and (misfit := hinge_misfit_rad(q_u, hc)) > ONLINE_HINGE_MISFIT_RAD
@@ -498,7 +513,7 @@ class OnlineHeadingCorrector(OnlineStage):
         if (
             refine
             and self.dof == 1
-            and self.initialized
+            and confirmed
             and isinstance(hc.axes, HingeAxes)
             and hm.heading_gap_rad(float(hc.delta_rad[-1]), self.delta_rad) > 0.5 * np.pi
             and horizontal_sign_undecided(
