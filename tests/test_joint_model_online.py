@@ -170,6 +170,10 @@ def test_the_live_corrector_uses_the_choice():
         assert isinstance(bg.corrector, OnlineElbowOrHingeCorrector)
         bg.corrector.model = "hinge"
         bg.initialized = True
+        bg.corrector.hinge.initialized = True
+        bg.corrector.hinge.axes_confirmed = False
+        assert bg.corrector.provisional and "corrected provisionally" in bg.status
+        bg.corrector.hinge.axes_confirmed = True
         assert "hinge model" in bg.status
     finally:
         bg.close()

@@ -135,11 +135,12 @@ def test_a_rigid_hinge_played_backwards_stays_on_the_hinge_filter_online(rigid):
     assert err < 1.4, f"{tr.name}: online default {err:.2f} deg"
 
 
-def test_a_vertical_hinge_whose_axes_are_never_identified_keeps_its_6d_heading_online():
+def test_a_hinge_whose_axes_are_never_identified_keeps_its_6d_heading_online():
     """OpenAXES circle-100 played backwards: the hinge filter never starts (its axes are never
-    identified), and the 2-DoF filter's fits put both axes on the hinge's line, where its constraint
-    does not observe the heading: its output, the least-flexion guess, was 35 deg off; the online
-    default now stays uncorrected, the 6D heading, as `--joint hinge` does."""
+    identified: information 0.003-0.007 rad/s), and the 2-DoF filter's fits put both axes on the
+    hinge's line with the forearm band's x on it, so its heading, the least-flexion guess, was 35 deg
+    off; the online default now stays uncorrected, the 6D heading, as `--joint hinge` does. (That
+    heading is right on this rig, whose two IMUs start alike.)"""
     from bench.accuracy import anchors, data, metrics, variants
 
     from armtrack.kinematics.joint_model import OnlineElbowOrHingeCorrector

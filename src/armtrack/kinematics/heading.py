@@ -443,6 +443,11 @@ class OnlineHeadingCorrector(OnlineStage):
         """Re-fits that moved the axes (a band moved on the limb): ``(s since the first sample, deg)``."""
         return self._axes_watch.moves
 
+    @property
+    def provisional(self) -> bool:
+        """Whether the output is corrected with axes no second fit has confirmed yet."""
+        return self.initialized and not self.axes_confirmed
+
     # -- causal re-solve over the history: axes (if not given), global heading start, refined axes
     def _collect(self, q_u, q_f, gyr_u, gyr_f, acc_u, acc_f, dt: float) -> None:
         self._t += dt

@@ -568,6 +568,12 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
         self._clock.mark(self.initialized)
         return turn_heading(q_f, self.delta_rad)
 
+    @property
+    def provisional(self) -> bool:
+        """Whether the output is the hinge filter's, corrected with axes no second fit has confirmed
+        yet (:attr:`armtrack.kinematics.heading.OnlineHeadingCorrector.provisional`)."""
+        return self.model == "hinge" and self.hinge.provisional
+
     def _elbow_is_hinge(self) -> bool:
         """Whether the 2-DoF filter's latest fit put its two axes on one line (:func:`axes_parallel`):
         its constraint ``a1 . Rz(delta) a2 = c`` then hardly depends on the heading, and its heading is

@@ -113,6 +113,11 @@ class BackgroundHeadingCorrector:
                 " elbow); until then the heading rests on the guess that bends the elbow least and can be far"
                 " off"
             )
+        if getattr(self.corrector, "provisional", False):
+            return (
+                "elbow heading: corrected provisionally from the elbow's constraint (the first fit of its"
+                " axes; confirmed once a second fit with more motion agrees: keep moving)"
+            )
         moves = list(getattr(self.corrector, "axes_moves", ()))
         if moves:
             t_s, deg = moves[-1]
