@@ -494,7 +494,8 @@ class OnlineHeadingCorrector(OnlineStage):
                 # correction (the 6D filters' relative heading starts anywhere: uncorrected is no guess)
                 self.axes_confirmed = agrees
             elif in_schedule and not agrees:
-                axes = self.axes  # not confirmed: re-solve the heading with the axes in use
+                axes = self.axes  # this fit disagrees with the one before: re-solve with the axes in use
+        # whether the axes in use were confirmed before this re-solve (the keep-the-axes rules below)
         confirmed = self._given_axes is not None or (self.initialized and self._was_confirmed)
         self._was_confirmed = self.axes_confirmed
         refine = self._given_axes is None
