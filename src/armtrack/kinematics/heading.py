@@ -434,7 +434,6 @@ class OnlineHeadingCorrector(OnlineStage):
         #: whether two successive axis fits have agreed (always, with given axes); before, the
         #: correction runs on the newest fit (provisional)
         self.axes_confirmed = self._given_axes is not None
-        self._was_confirmed = self.axes_confirmed
         self._rest = hm.RestTracker()
         self._axes_watch = hm.AxesMoveWatch()
 
@@ -482,6 +481,8 @@ class OnlineHeadingCorrector(OnlineStage):
         acc = np.array([h[5] for h in self._hist])
         a_u, a_f = (acc[:, :3], acc[:, 3:]) if np.isfinite(acc).all() else (None, None)
         axes = self._given_axes
+        # whether the axes in use were confirmed before this re-solve (the keep-the-axes rules below)
+        confirmed = self.initialized and self.axes_confirmed
         if axes is None:
             axes = _estimate_axes(self.dof, g_u, g_f, q_u, q_f, a_u, a_f, self.dt_s)
             if not axes.excited:
@@ -495,9 +496,6 @@ class OnlineHeadingCorrector(OnlineStage):
                 self.axes_confirmed = agrees
             elif in_schedule and not agrees:
                 axes = self.axes  # this fit disagrees with the one before: re-solve with the axes in use
-        # whether the axes in use were confirmed before this re-solve (the keep-the-axes rules below)
-        confirmed = self._given_axes is not None or (self.initialized and self._was_confirmed)
-        self._was_confirmed = self.axes_confirmed
         refine = self._given_axes is None
         hc = correct_heading_offline(
             t, q_u, q_f, g_u, g_f, a_u, a_f, axes=axes, dof=self.dof, refine_axes=refine
