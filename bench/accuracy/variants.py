@@ -43,7 +43,7 @@ from bench.accuracy import anchors, data
 from bench.accuracy.run import score_pair
 from scipy.spatial.transform import Rotation
 
-from armtrack.core.quat import qmult, slerp_series
+from armtrack.core.quat import qmult, quat_from_rotation, slerp_series
 
 T0_S = (15.0, 30.0)
 METHODS = (
@@ -129,17 +129,13 @@ def remounted(tr: data.PairTrial, seed: int | None = None) -> data.PairTrial:
         m = rot.as_matrix()
         return data.Imu(imu.acc @ m, imu.gyr @ m)  # rows: (m^T v)^T = v^T m
 
-    def q_of(rot: Rotation) -> np.ndarray:
-        x, y, z, w = rot.as_quat()
-        return np.array([w, x, y, z])  # scalar first
-
     return replace(
         tr,
         name=f"{tr.name} remounted",
         upper=turned(tr.upper, rot_u),
         forearm=turned(tr.forearm, rot_f),
-        q_true_upper=qmult(tr.q_true_upper, q_of(rot_u)),
-        q_true_forearm=qmult(tr.q_true_forearm, q_of(rot_f)),
+        q_true_upper=qmult(tr.q_true_upper, quat_from_rotation(rot_u)),
+        q_true_forearm=qmult(tr.q_true_forearm, quat_from_rotation(rot_f)),
     )
 
 
