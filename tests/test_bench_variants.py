@@ -88,3 +88,59 @@ def test_the_remounting_is_drawn_from_the_recordings_name():
     np.testing.assert_array_equal(a.upper.gyr, b.upper.gyr)
     assert not np.allclose(a.upper.gyr, c.upper.gyr)
     assert a.name == "pair a remounted"
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1))
+def test_a_biased_gyroscope_adds_a_bounded_slowly_varying_offset_and_nothing_else(seed):
+    tr = _trial("relative", n=400)
+    b = variants.gyro_biased(tr, seed)
+    assert b.name == "synthetic pair gyro bias"
+    for truth in ("q_true_upper", "q_true_forearm"):
+        np.testing.assert_array_equal(getattr(b, truth), getattr(tr, truth))
+    offsets = []
+    for side in ("upper", "forearm"):
+        before, after = getattr(tr, side), getattr(b, side)
+        np.testing.assert_array_equal(after.acc, before.acc)
+        off = np.rad2deg(after.gyr - before.gyr)
+        # constant within +-1 deg/s per axis, plus a random walk of 0.01 deg/s/sqrt(s) over 4 s
+        assert np.abs(off[0]).max() <= variants.GYR_BIAS_INIT_DEG_S + 1e-9
+        assert np.abs(off - off[0]).max() < 0.1
+        assert np.abs(off[0]).max() > 0.0
+        offsets.append(off[0])
+    assert not np.allclose(offsets[0], offsets[1])  # each IMU its own bias
+
+
+def test_the_gyro_bias_is_drawn_from_the_recordings_name():
+    a, b = (
+        variants.gyro_biased(_trial("relative", "pair a")),
+        variants.gyro_biased(_trial("relative", "pair a")),
+    )
+    c = variants.gyro_biased(_trial("relative", "pair b"))
+    np.testing.assert_array_equal(a.upper.gyr, b.upper.gyr)
+    assert not np.allclose(a.upper.gyr - c.upper.gyr, 0.0)
+
+
+@settings(max_examples=20, deadline=None)
+@given(lag_ms=st.floats(1.0, 60.0), f_hz=st.floats(0.2, 2.0))
+def test_a_desynchronised_forearm_reads_its_signal_lag_late(lag_ms, f_hz):
+    n = 500
+    t = np.arange(n) * 0.01
+    sig = np.sin(2 * np.pi * f_hz * t)
+    tr = replace(
+        _trial("relative", n=n), forearm=data.Imu(np.stack([sig] * 3, 1), np.stack([sig, -sig, sig], 1))
+    )
+    d = variants.desynchronised(tr, lag_ms / 1e3)
+    assert d.name == f"synthetic pair forearm {lag_ms:.0f} ms late"
+    late = t >= lag_ms / 1e3
+    expected = np.sin(2 * np.pi * f_hz * (t - lag_ms / 1e3))
+    # linear interpolation of a sampled sine: within (w dt)^2 / 8 of the true value
+    tol = (2 * np.pi * f_hz * 0.01) ** 2 / 8 + 1e-12
+    np.testing.assert_allclose(d.forearm.acc[late, 0], expected[late], atol=tol)
+    np.testing.assert_allclose(d.forearm.gyr[late, 1], -expected[late], atol=tol)
+    np.testing.assert_allclose(d.forearm.acc[~late], sig[0])  # before the first sample: held
+    for kept in ("upper", "q_true_upper", "q_true_forearm", "t"):
+        np.testing.assert_array_equal(
+            np.asarray(getattr(d, kept) if kept != "upper" else d.upper.gyr),
+            np.asarray(getattr(tr, kept) if kept != "upper" else tr.upper.gyr),
+        )

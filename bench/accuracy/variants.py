@@ -19,6 +19,14 @@ recordings that no parameter was chosen on (diagnosis only, nothing in armtrack 
   truth is in the segment frames) the two rotations are independent; OpenAXES's metric compares
   rotation angles of the relative orientation, which are invariant only under one rotation applied to
   both sides (its truth is not in the IMU frames), so there both IMUs are turned alike;
+* **gyro bias**: a Myo-class gyroscope bias added to each IMU's own (DIODEM's and OpenAXES's IMUs
+  are better than a Myo's): per IMU a constant uniform in +-1 deg/s per axis plus a random walk of
+  0.01 deg/s per sqrt(s), the simulator's sensor model; the online filters' start-up (VQF's bias
+  estimate converging) and the heading filters' drift model show here;
+* **forearm 20 ms late**: the forearm IMU's stream 20 ms behind the upper arm's on the shared clock,
+  as two IMUs on two radio links can be after their clocks are put on one host clock (the live path's
+  clock estimate absorbs each link's unobservable minimum latency, and leaves their difference): the
+  tolerance of every method to a desynchronised pair;
 * **50 Hz** (the Myo's rate): DIODEM resampled to 50 Hz instead of the bench's 100 Hz (truth aligned
   with the same convention), OpenAXES from 125 Hz, so a constant counted in samples instead of
   seconds shows.
@@ -57,6 +65,11 @@ METHODS = (
 )
 ANCHORS = ("vqf", "vqf_1d_corr", "ring")
 MIN_LEFT_S = 20.0
+# The simulator's Myo gyroscope model (sensor_model.SensorModel): +-1 deg/s per axis, 0.01 deg/s/sqrt(s)
+GYR_BIAS_INIT_DEG_S = 1.0
+GYR_BIAS_RW_DEG_S_SQRT_S = 0.01
+# Two Myos on two BLE links: host stamps of the two streams differ by up to a connection interval or two
+DESYNC_LAG_S = 0.02
 
 
 def late_start(tr: data.PairTrial, t0: float) -> data.PairTrial:
@@ -139,6 +152,46 @@ def remounted(tr: data.PairTrial, seed: int | None = None) -> data.PairTrial:
     )
 
 
+def gyro_biased(
+    tr: data.PairTrial,
+    seed: int | None = None,
+    bias_init_deg_s: float = GYR_BIAS_INIT_DEG_S,
+    bias_rw_deg_s_sqrt_s: float = GYR_BIAS_RW_DEG_S_SQRT_S,
+) -> data.PairTrial:
+    """``tr`` measured by gyroscopes with a Myo-class bias (module docstring): each IMU's own.
+
+    Per IMU, a constant drawn uniformly in +-``bias_init_deg_s`` per axis plus a random walk of
+    ``bias_rw_deg_s_sqrt_s`` deg/s per sqrt(s): the simulator's sensor model
+    (:class:`armtrack.sources.simulator.sensor_model.SensorModel` defaults). The truth is
+    unchanged (the motion is the same). ``seed`` defaults to one drawn from the recording's name.
+    """
+    if seed is None:
+        seed = zlib.crc32(f"bias {tr.name}".encode())
+    rng = np.random.default_rng(seed)
+    dt = np.diff(tr.t, prepend=tr.t[0])
+
+    def biased(imu: data.Imu) -> data.Imu:
+        b0 = rng.uniform(-1.0, 1.0, 3) * bias_init_deg_s
+        walk = np.cumsum(
+            rng.standard_normal((len(tr.t), 3)) * (bias_rw_deg_s_sqrt_s * np.sqrt(dt))[:, None], axis=0
+        )
+        return data.Imu(imu.acc, imu.gyr + np.deg2rad(b0 + walk))
+
+    return replace(tr, name=f"{tr.name} gyro bias", upper=biased(tr.upper), forearm=biased(tr.forearm))
+
+
+def desynchronised(tr: data.PairTrial, lag_s: float = DESYNC_LAG_S) -> data.PairTrial:
+    """``tr`` with the forearm IMU's samples ``lag_s`` late on the shared clock (module docstring).
+
+    The forearm IMU's row stamped ``t`` holds what it measured at ``t - lag_s`` (linear
+    interpolation; the first ``lag_s`` hold the first sample). The truth stays on the true clock:
+    the error a desynchronised pair causes is the method's to bear, as it would be with two Myos.
+    """
+    t_src = np.maximum(tr.t - lag_s, tr.t[0])
+    fa = data.Imu(*(data._interp_rows(tr.t, x, t_src) for x in (tr.forearm.acc, tr.forearm.gyr)))
+    return replace(tr, name=f"{tr.name} forearm {lag_s * 1e3:.0f} ms late", forearm=fa)
+
+
 def at_50_hz(tr: data.PairTrial) -> data.PairTrial:
     """``tr`` resampled to 50 Hz: IMU samples linearly, the truth by slerp, at the same instants
     (OpenAXES: its truth is synchronised sample by sample, so no convention shift is involved)."""
@@ -163,6 +216,8 @@ def variants(trials: list[data.PairTrial]) -> list[data.PairTrial]:
         out.append(swapped(tr))
         out.append(time_reversed(tr))
         out.append(remounted(tr))
+        out.append(gyro_biased(tr))
+        out.append(desynchronised(tr))
         if tr.meta.get("dataset") == "openaxes":
             out.append(at_50_hz(tr))
         for t0 in T0_S:
