@@ -186,7 +186,7 @@ class LivePipeline:
             dt = None  # a clock restart: integrate one nominal period
         self._t_dev_last[sensor] = item.t_s
         self._t_aligned[sensor] = self.clocks[sensor].update(item.t_s, t_arrival_s)
-        self.solver.update_sensor(item, dt_s=dt)
+        self.solver.update_sensor(item, dt_s=dt, t_s=self._t_aligned[sensor])
         if lost:
             log.debug("%s: %d samples lost before t=%.3f", sensor, lost, item.t_s)
         other = "upper" if sensor == "forearm" else "forearm"

@@ -13,8 +13,10 @@ q_vqf``. The forearm's heading relative to the upper arm is found and kept from 
 kinematics layer's causal elbow corrector (the 2-DoF elbow, or the hinge where the motion is one:
 :class:`armtrack.kinematics.joint_model.OnlineElbowOrHingeCorrector`), run in a worker thread
 (:mod:`armtrack.pipeline.live_heading`) so that its occasional axis re-estimation never stalls
-capture. :meth:`calibrate_static` (arm hanging, elbow extended, palm forward) sets the reference
-heading (the body's forward direction); without the corrector it also aligns the forearm's heading.
+capture, and fed each forearm sample with the upper arm at its instant
+(:mod:`armtrack.pipeline.live_pairing`). :meth:`calibrate_static` (arm hanging, elbow extended,
+palm forward) sets the reference heading (the body's forward direction); without the corrector it
+also aligns the forearm's heading.
 
 Conventions: quaternions scalar first ``q_<to>_from_<from>``, world z up, SI inside; the frame's
 angles are degrees (it is an edge type).
@@ -50,6 +52,7 @@ from armtrack.kinematics.calibration import (
     calibrate_functional,
 )
 from armtrack.kinematics.forward import positions_from_segments
+from armtrack.pipeline.live_pairing import ForearmPairing
 
 FloatArray = np.ndarray
 
@@ -59,8 +62,9 @@ SENSOR_X = np.array([1.0, 0.0, 0.0])
 class ArmSolver(Protocol):
     """What the live pipeline needs from the estimation + kinematics layers."""
 
-    def update_sensor(self, sample: Any, dt_s: float | None = None) -> None:
-        """Take one sample of one sensor (``sample.sensor`` in {"upper", "forearm"})."""
+    def update_sensor(self, sample: Any, dt_s: float | None = None, t_s: float | None = None) -> None:
+        """Take one sample of one sensor (``sample.sensor`` in {"upper", "forearm"}); ``t_s``: its time
+        on the clock both sensors share (default ``sample.t_s``)."""
         ...
 
     def frame(self, t_s: float, extrapolate_s: dict[str, float] | None = None) -> ArmFrame:
@@ -157,6 +161,7 @@ class VqfArmSolver:
         if self.heading is not None:
             self.heading.close()
             self.heading = None
+        self._pairing = ForearmPairing()
         if self.heading_correction:
             from armtrack.pipeline.live_heading import BackgroundHeadingCorrector
 
@@ -167,8 +172,14 @@ class VqfArmSolver:
         if self.heading is not None:
             self.heading.close()
 
-    def update_sensor(self, sample: Any, dt_s: float | None = None) -> None:
-        """One sample of one sensor: acc (m/s^2), gyr (rad/s), optional onboard quat (wxyz)."""
+    def update_sensor(self, sample: Any, dt_s: float | None = None, t_s: float | None = None) -> None:
+        """One sample of one sensor: acc (m/s^2), gyr (rad/s), optional onboard quat (wxyz).
+
+        ``dt_s``: the step from this sensor's previous sample (None: nominal); ``t_s``: the sample's
+        time on the clock both sensors share (default ``sample.t_s``), by which the heading
+        corrector gets each forearm sample paired with the upper arm at its instant
+        (:class:`armtrack.pipeline.live_pairing.ForearmPairing`).
+        """
         st = self._s.get(sample.sensor)
         if st is None:
             raise ValueError(f"unknown sensor {sample.sensor!r}: expected 'upper' or 'forearm'")
@@ -180,17 +191,15 @@ class VqfArmSolver:
         st.gyr = gyr
         st.n += 1
         self._acc[sample.sensor] = acc
-        if self.heading is not None and sample.sensor == "forearm" and self._s["upper"].n > 0:
-            u = self._s["upper"]
-            self.heading.submit(
-                self.q_world_from("upper"),
-                self.q_world_from("forearm", corrected=False),
-                u.gyr,
-                gyr,
-                self._acc["upper"],
-                acc,
-                dt_s,
-            )
+        if self.heading is not None:
+            t = float(sample.t_s if t_s is None else t_s)
+            if sample.sensor == "upper":
+                pairs = self._pairing.add_upper(t, self.q_world_from("upper"), gyr, acc)
+            else:
+                q_f = self.q_world_from("forearm", corrected=False)
+                pairs = self._pairing.add_forearm(t, q_f, gyr, acc, dt_s)
+            for pair in pairs:
+                self.heading.submit(*pair)
 
     def q_world_from(self, sensor: str, extrapolate_s: float = 0.0, corrected: bool = True) -> FloatArray:
         """Heading-aligned ``q_world_from_<sensor>``, optionally propagated by its gyro ``extrapolate_s``.

@@ -1,0 +1,179 @@
+"""Time-aligned sample pairs for the live heading corrector: each forearm sample with the upper arm at
+its instant.
+
+The elbow's constraint compares the two sensors at one instant. Live, the two bands stream
+independently: each samples on its own crystal (the two sample grids have any phase), and their
+packets arrive interleaved, in BLE bursts and with jitter, so the newest upper-arm sample when a
+forearm sample arrives can be a period or more older than it, or newer. Pairing each forearm sample
+with whatever upper sample came last feeds the corrector a pair that is up to a period apart: a lag
+that biases its axis fits and its heading. Measured on the DIODEM pairs resampled to 50 Hz, with the
+online default corrector fed each forearm sample with the upper one of its instant or, at random half
+of the time, the one before (what two in-phase streams with jitter give): rigid s3-s4 0.54 -> 1.75
+deg, s4-s5 1.05 -> 1.26, foam s3-s4 6.46 -> 7.12 (docs/live.md).
+
+:class:`ForearmPairing` keeps the last few upper-arm samples (time on the clock both sensors share,
+``q_world_from_upper``, gyroscope, accelerometer) and a queue of forearm samples waiting for an upper
+sample at or after their time. A waiting forearm sample is released as soon as one arrives, paired
+with the upper arm interpolated at its time (slerp for the orientation, linear for rates and
+accelerations). If none arrives within ``max_wait_s`` of the newest time seen (the upper band stalled
+or dropped out), it is released with the newest upper sample propagated by its gyroscope to the
+forearm's time (by at most ``max_wait_s``); with no upper sample at all it is dropped, as before the
+upper band's first sample. Pairs come out in the forearm's order, at most ``max_wait_s`` late: the
+heading offset they drive changes over tens of seconds, and the corrector already runs a few samples
+behind in its thread (:mod:`armtrack.pipeline.live_heading`). A clock that goes back (a restart)
+releases everything waiting with the newest upper sample (as it is) and starts over.
+
+Conventions: times in seconds on the shared clock, ``q_world_from_*`` scalar first, rad/s, m/s^2.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from armtrack.core.quat import qmult, quat_from_rotvec, slerp_series
+
+FloatArray = NDArray[np.float64]
+
+#: Seconds a forearm sample waits for an upper-arm sample at or after its time: above a period plus a
+#: BLE connection interval or two (the usual skew of two bands, 20-50 ms at 50 Hz), and below the
+#: live pipeline's 0.25 s after which a band counts as disconnected.
+MAX_WAIT_S = 0.1
+#: Upper-arm samples kept for interpolation (a forearm sample is at most ``MAX_WAIT_S`` old).
+HISTORY = 16
+
+
+class SamplePair(NamedTuple):
+    """One corrector input: both sensors at the forearm sample's instant (``dt_s``: its step)."""
+
+    q_world_from_upper: FloatArray
+    q_world_from_forearm: FloatArray
+    gyr_upper_rad_s: FloatArray
+    gyr_forearm_rad_s: FloatArray
+    acc_upper_m_s2: FloatArray
+    acc_forearm_m_s2: FloatArray
+    dt_s: float | None
+
+
+class _Sample(NamedTuple):
+    t_s: float
+    q: FloatArray
+    gyr: FloatArray
+    acc: FloatArray
+    dt_s: float | None = None
+
+
+def _vec(x: ArrayLike) -> FloatArray:
+    return np.array(x, dtype=float).reshape(3)
+
+
+class ForearmPairing:
+    """Forearm samples paired with the upper arm at their instants (see module docstring)."""
+
+    def __init__(self, max_wait_s: float = MAX_WAIT_S, history: int = HISTORY) -> None:
+        if not max_wait_s > 0:
+            raise ValueError(f"max_wait_s must be positive, got {max_wait_s}")
+        if history < 2:
+            raise ValueError(f"history must be at least 2 samples, got {history}")
+        self.max_wait_s = float(max_wait_s)
+        self._upper: deque[_Sample] = deque(maxlen=int(history))
+        self._waiting: deque[_Sample] = deque()
+        self._now_s = -math.inf
+        #: forearm samples released with an extrapolated upper arm (it had stalled), and dropped
+        #: (no upper sample yet)
+        self.extrapolated = 0
+        self.dropped = 0
+
+    def reset(self) -> None:
+        """Forget all samples (the counters are kept)."""
+        self._upper.clear()
+        self._waiting.clear()
+        self._now_s = -math.inf
+
+    @property
+    def waiting(self) -> int:
+        """Forearm samples not yet released."""
+        return len(self._waiting)
+
+    def add_upper(self, t_s: float, q_world_from_upper: ArrayLike, gyr_rad_s: ArrayLike, acc_m_s2: ArrayLike):
+        """Take one upper-arm sample; return the pairs it releases (list of :class:`SamplePair`)."""
+        t = float(t_s)
+        out: list[SamplePair] = []
+        if self._upper and t < self._upper[-1].t_s:
+            out += self._flush()
+        q = np.array(q_world_from_upper, dtype=float).reshape(4)
+        self._upper.append(_Sample(t, q, _vec(gyr_rad_s), _vec(acc_m_s2)))
+        return out + self._release(t)
+
+    def add_forearm(
+        self,
+        t_s: float,
+        q_world_from_forearm: ArrayLike,
+        gyr_rad_s: ArrayLike,
+        acc_m_s2: ArrayLike,
+        dt_s: float | None = None,
+    ):
+        """Take one forearm sample (``dt_s``: its step, passed on to the corrector); return the pairs
+        released now (list of :class:`SamplePair`), this sample's among them once an upper sample at
+        or after its time is in."""
+        t = float(t_s)
+        out: list[SamplePair] = []
+        if self._waiting and t < self._waiting[-1].t_s:
+            out += self._flush()
+        q = np.array(q_world_from_forearm, dtype=float).reshape(4)
+        self._waiting.append(_Sample(t, q, _vec(gyr_rad_s), _vec(acc_m_s2), dt_s))
+        return out + self._release(t)
+
+    def _release(self, t_s: float) -> list[SamplePair]:
+        self._now_s = max(self._now_s, t_s)
+        out = []
+        while self._waiting:
+            f = self._waiting[0]
+            if self._upper and self._upper[-1].t_s >= f.t_s:
+                out.append(self._pair(f, self._upper_at(f.t_s)))
+            elif self._now_s - f.t_s > self.max_wait_s:
+                if self._upper:
+                    self.extrapolated += 1
+                    out.append(self._pair(f, self._upper_at(f.t_s)))
+                else:
+                    self.dropped += 1
+            else:
+                break
+            self._waiting.popleft()
+        return out
+
+    def _flush(self) -> list[SamplePair]:
+        """A clock went back: release everything waiting with the newest upper sample, start over."""
+        out = []
+        for f in self._waiting:
+            if self._upper:
+                u = self._upper[-1]
+                out.append(self._pair(f, (u.q, u.gyr, u.acc)))
+            else:
+                self.dropped += 1
+        self.reset()
+        return out
+
+    def _upper_at(self, t_s: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The upper arm at ``t_s``: interpolated between the samples around it, else the nearest one
+        propagated by its gyroscope (by at most ``max_wait_s``)."""
+        ups = self._upper
+        for a, b in zip(reversed(list(ups)[:-1]), reversed(ups), strict=False):
+            if a.t_s <= t_s <= b.t_s:
+                if b.t_s <= a.t_s:
+                    return b.q, b.gyr, b.acc
+                w = (t_s - a.t_s) / (b.t_s - a.t_s)
+                q = slerp_series(np.array([0.0, 1.0]), np.stack([a.q, b.q]), np.array([w]))[0]
+                return q, a.gyr + w * (b.gyr - a.gyr), a.acc + w * (b.acc - a.acc)
+        near = ups[-1] if t_s > ups[-1].t_s else ups[0]
+        step = float(np.clip(t_s - near.t_s, -self.max_wait_s, self.max_wait_s))
+        return qmult(near.q, quat_from_rotvec(near.gyr * step)), near.gyr, near.acc
+
+    @staticmethod
+    def _pair(f: _Sample, upper: tuple[FloatArray, FloatArray, FloatArray]) -> SamplePair:
+        q_u, g_u, a_u = upper
+        return SamplePair(q_u, f.q, g_u, f.gyr, a_u, f.acc, f.dt_s)
