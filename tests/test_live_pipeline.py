@@ -481,3 +481,37 @@ def test_heading_status_says_when_the_axes_in_use_are_not_identified() -> None:
     bg.corrector.axes_identified = True
     assert bg.status == "elbow heading: corrected from the elbow's constraint"
     bg.close()
+
+
+class ExtrapolationProbe(VqfArmSolver):
+    """The real solver, recording how far each frame propagates the other band."""
+
+    def __init__(self) -> None:
+        super().__init__(DT, heading_correction=False)
+        self.asked: list[dict[str, float]] = []
+
+    def frame(self, t_s, extrapolate_s=None):
+        self.asked.append(dict(extrapolate_s or {}))
+        return super().frame(t_s, extrapolate_s)
+
+
+@pytest.mark.parametrize("late", ["forearm", "upper"])
+def test_a_frame_propagates_the_upper_arm_to_the_forearm_samples_time_either_way(late) -> None:
+    """A band's packets can come late (a BLE burst), so the upper band's newest sample can be newer
+    than the forearm sample that makes the frame: it is then propagated back to that sample's time."""
+    q_u, q_f = static_quats(0.0, 0.5, 0.0, 1.0, 0.0)
+    items: list[tuple[float, object]] = [(100.0, BandEvent("upper", "connected"))]
+    items.append((100.0, BandEvent("forearm", "connected")))
+    for k in range(30):
+        t = k * DT
+        # from k = 10 the late band's packets come 28 ms (forearm) / 18 ms (upper) after their time
+        delay = 0.028 if late == "forearm" else 0.018
+        extra = {name: delay if (k >= 10 and name == late) else 0.0 for name in ("upper", "forearm")}
+        items.append((100.0 + t + 0.005 + extra["upper"], sample("upper", t, q_u)))
+        items.append((100.0 + t + 0.006 + extra["forearm"], sample("forearm", t, q_f)))
+    items.sort(key=lambda it: it[0])
+    probe = ExtrapolationProbe()
+    run_items(items, solver=probe)
+    got = np.array([a["upper"] for a in probe.asked[12:-1]])
+    # the forearm late: the upper's newest sample is a period newer; the upper late: a period older
+    np.testing.assert_allclose(got, -DT if late == "forearm" else DT, atol=2e-3)

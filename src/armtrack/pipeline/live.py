@@ -8,11 +8,14 @@ One asyncio task reads the :class:`~armtrack.pipeline.live_sources.LiveSource`. 
   sinks (the recorder), and fed to that sensor's orientation filter.
 
 **Alignment (bounded latency, no added delay).** A frame is produced on every *forearm* sample, with
-the latest upper-arm state propagated by its gyro to the forearm sample's time (at most two sample
-periods). When the forearm band is disconnected, frames are produced on upper-arm samples instead,
-so the view never freezes; the frame's ``upper_connected`` / ``forearm_connected`` flags say which
-band is live. A band counts as disconnected after a ``disconnected`` event or ``stale_s`` (0.25 s,
-~12 samples at 50 Hz: longer than any BLE retry burst, short enough to show at once) without a sample.
+the latest upper-arm state propagated by its gyro to the forearm sample's time, forwards or
+backwards (the upper band's newest sample can be older or newer: two crystals, BLE bursts), by at
+most two sample periods (the heading corrector gets exactly paired samples instead:
+:mod:`armtrack.pipeline.live_pairing`). When the forearm band is disconnected, frames are produced
+on upper-arm samples instead, so the view never freezes; the frame's ``upper_connected`` /
+``forearm_connected`` flags say which band is live. A band counts as disconnected after a
+``disconnected`` event or ``stale_s`` (0.25 s, ~12 samples at 50 Hz: longer than any BLE retry
+burst, short enough to show at once) without a sample.
 
 Each frame is published to (1) :attr:`LivePipeline.latest` (the "latest pose" slot), (2)
 :attr:`LivePipeline.history` (a ring buffer for the plots), (3) every sink's non-blocking
@@ -211,7 +214,8 @@ class LivePipeline:
         extrapolate = {}
         t_other = self._t_aligned[other]
         if not math.isnan(t_other):
-            extrapolate[other] = min(max(t - t_other, 0.0), 2.0 * self.dt_s)
+            # forwards or backwards: the other band's newest sample may be older or newer than this one
+            extrapolate[other] = min(max(t - t_other, -2.0 * self.dt_s), 2.0 * self.dt_s)
         frame = self.solver.frame(t - self._t_start, extrapolate)
         frame.upper_connected = self.connected("upper", t_arrival_s) and self.solver.ready("upper")
         frame.forearm_connected = self.connected("forearm", t_arrival_s) and self.solver.ready("forearm")
