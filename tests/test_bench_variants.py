@@ -144,3 +144,26 @@ def test_a_desynchronised_forearm_reads_its_signal_lag_late(lag_ms, f_hz):
             np.asarray(getattr(d, kept) if kept != "upper" else d.upper.gyr),
             np.asarray(getattr(tr, kept) if kept != "upper" else tr.upper.gyr),
         )
+
+
+def test_the_variants_of_a_trial_by_kind_in_the_printed_order():
+    tr = replace(_trial("relative", "pair", n=5100), meta={"dataset": "diodem"})  # 51 s
+    names = [v.name for v in variants.variants([tr])]
+    assert names == [
+        "pair swapped",
+        "pair reversed",
+        "pair remounted",
+        "pair gyro bias",
+        "pair forearm 20 ms late",
+        "pair from 15 s",
+        "pair from 30 s",
+    ]
+    assert [v.name for v in variants.variants([tr], ("bias", "from"))] == [
+        "pair gyro bias",
+        "pair from 15 s",
+        "pair from 30 s",
+    ]
+    oa = replace(tr, meta={"dataset": "openaxes"})
+    assert "pair at 50 Hz" in [v.name for v in variants.variants([oa], ("50hz",))]
+    with pytest.raises(ValueError, match="unknown variant kinds"):
+        variants.variants([tr], ("sideways",))

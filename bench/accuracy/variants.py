@@ -1,6 +1,6 @@
 """Held-out-style variants of the pair recordings: does the comparison hold on data not tuned on?
 
-    python -m bench.accuracy.variants [--no-ring] [--only diodem|openaxes]
+    python -m bench.accuracy.variants [--no-ring] [--only diodem|openaxes] [--kinds KIND ...]
 
 armtrack is judged on recordings it has never seen. The recordings here were used for development, so
 their figures may flatter it. This script scores the same methods, in one go, on variants of those
@@ -210,19 +210,32 @@ def at_50_hz(tr: data.PairTrial) -> data.PairTrial:
     )
 
 
-def variants(trials: list[data.PairTrial]) -> list[data.PairTrial]:
+#: The kinds of variant, in the order each recording's rows are printed.
+KINDS = ("swapped", "reversed", "remounted", "bias", "late", "50hz", "from")
+
+
+def variants(trials: list[data.PairTrial], kinds: tuple[str, ...] = KINDS) -> list[data.PairTrial]:
+    """Every variant of each trial whose kind is in ``kinds`` (:data:`KINDS`; module docstring).
+
+    ``50hz`` here is OpenAXES resampled; DIODEM's 50 Hz rows are loaded at that rate by :func:`main`.
+    """
+    unknown = set(kinds) - set(KINDS)
+    if unknown:
+        raise ValueError(f"unknown variant kinds {sorted(unknown)}; expected some of {KINDS}")
     out = []
     for tr in trials:
-        out.append(swapped(tr))
-        out.append(time_reversed(tr))
-        out.append(remounted(tr))
-        out.append(gyro_biased(tr))
-        out.append(desynchronised(tr))
-        if tr.meta.get("dataset") == "openaxes":
-            out.append(at_50_hz(tr))
-        for t0 in T0_S:
-            if tr.t[-1] - t0 >= MIN_LEFT_S:
-                out.append(late_start(tr, t0))
+        made = {
+            "swapped": [swapped],
+            "reversed": [time_reversed],
+            "remounted": [remounted],
+            "bias": [gyro_biased],
+            "late": [desynchronised],
+            "50hz": [at_50_hz] if tr.meta.get("dataset") == "openaxes" else [],
+            "from": [(lambda x, t0=t0: late_start(x, t0)) for t0 in T0_S if tr.t[-1] - t0 >= MIN_LEFT_S],
+        }
+        for kind in KINDS:
+            if kind in kinds:
+                out += [f(tr) for f in made[kind]]
     return out
 
 
@@ -230,6 +243,14 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--no-ring", action="store_true", help="do not run RING even when installed")
     ap.add_argument("--only", choices=("diodem", "openaxes"))
+    ap.add_argument(
+        "--kinds",
+        nargs="+",
+        choices=KINDS,
+        default=list(KINDS),
+        help="variants to run (default all): swapped roles, played backwards, IMUs turned on their"
+        " segments, gyro bias, forearm stream late, 50 Hz, started 15 / 30 s late",
+    )
     args = ap.parse_args(argv)
     if not data.available():
         print(f"data directory {data.DATA_ROOT} not found", file=sys.stderr)
@@ -240,14 +261,17 @@ def main(argv: list[str] | None = None) -> int:
     if args.only in (None, "diodem"):
         base += data.load_diodem(rigid=True) + data.load_diodem(rigid=False)
         for rigid in (True, False):
-            extra += [replace(tr, name=f"{tr.name} at 50 Hz") for tr in data.load_diodem(rigid, rate_hz=50.0)]
+            if "50hz" in args.kinds:
+                extra += [
+                    replace(tr, name=f"{tr.name} at 50 Hz") for tr in data.load_diodem(rigid, rate_hz=50.0)
+                ]
     if args.only in (None, "openaxes"):
         base += data.load_openaxes()
     cols = " | ".join(methods)
     print(f"| variant | {cols} | best anchor | offline / limit | online / limit |")
     print("|---|" + "---|" * (len(methods) + 3))
     met_off = met_on = n = 0
-    for tr in variants(base) + extra:
+    for tr in variants(base, tuple(args.kinds)) + extra:
         row = {}
         for m in methods:
             try:
