@@ -80,6 +80,22 @@ def test_rotvec_and_angle(rv):
     np.testing.assert_allclose(Q.rotation_angle(q), abs(wrapped), atol=1e-7)
 
 
+@given(quat4)
+def test_rotvec_from_quat_is_scipys_and_inverts_quat_from_rotvec(q):
+    q = Q.normalize(q)
+    rv = Q.rotvec_from_quat(q)
+    assert np.linalg.norm(rv) <= np.pi + 1e-12
+    assert_quat_equal(Q.canonical(Q.quat_from_rotvec(rv)), Q.canonical(q), atol=1e-9)
+    if abs(q[0]) > 1e-6:  # at exactly a half turn +pi and -pi about the axis are the same rotation
+        np.testing.assert_allclose(rv, Q.rotation_from_quat(q).as_rotvec(), atol=1e-7)
+        np.testing.assert_allclose(Q.rotvec_from_quat(-q), rv, atol=1e-12)  # sign-safe
+
+
+def test_rotvec_from_quat_near_identity_is_exact():
+    rv = np.array([1e-14, -2e-14, 3e-15])
+    np.testing.assert_allclose(Q.rotvec_from_quat(Q.quat_from_rotvec(rv)), rv, rtol=1e-9, atol=0)
+
+
 @given(quat4, st.floats(-3, 3))
 def test_inclination_heading_split(q, heading):
     q = Q.normalize(q)

@@ -230,6 +230,21 @@ def quat_from_rotvec(rotvec: ArrayLike) -> FloatArray:
     return np.concatenate([np.cos(half), scale * rv], axis=-1)
 
 
+def rotvec_from_quat(q: ArrayLike) -> FloatArray:
+    """Rotation vector(s) (axis * angle, rad, angle in ``[0, pi]``) of unit quaternion(s): the inverse
+    of :func:`quat_from_rotvec`, sign-safe (q and -q give the same, but at exactly a half turn, where
+    either direction is the rotation); exact near zero."""
+    q = np.asarray(q, dtype=float)
+    q = np.where(q[..., :1] < 0.0, -q, q)
+    v = q[..., 1:4]
+    s = np.linalg.norm(v, axis=-1, keepdims=True)
+    angle = 2.0 * np.arctan2(s, q[..., :1])
+    # angle / sin(angle/2), with its limit 2 / w at s = 0
+    small = s <= 1e-12
+    scale = np.where(small, 2.0 / np.where(small, q[..., :1], 1.0), angle / np.where(small, 1.0, s))
+    return scale * v
+
+
 def rotation_angle(q: ArrayLike) -> FloatArray:
     """Rotation angle in ``[0, pi]`` rad of ``q`` (sign-safe: q and -q give the same angle)."""
     q = np.asarray(q, dtype=float)

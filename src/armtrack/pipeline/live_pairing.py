@@ -35,7 +35,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from armtrack.core.quat import qmult, quat_from_rotvec, slerp_series
+from armtrack.core.quat import qconj_mult, qmult, quat_from_rotvec, rotvec_from_quat
 
 FloatArray = NDArray[np.float64]
 
@@ -167,7 +167,8 @@ class ForearmPairing:
                 if b.t_s <= a.t_s:
                     return b.q, b.gyr, b.acc
                 w = (t_s - a.t_s) / (b.t_s - a.t_s)
-                q = slerp_series(np.array([0.0, 1.0]), np.stack([a.q, b.q]), np.array([w]))[0]
+                # slerp: a turned by the fraction w of the rotation from a to b (shortest way)
+                q = qmult(a.q, quat_from_rotvec(w * rotvec_from_quat(qconj_mult(a.q, b.q))))
                 return q, a.gyr + w * (b.gyr - a.gyr), a.acc + w * (b.acc - a.acc)
         near = ups[-1] if t_s > ups[-1].t_s else ups[0]
         step = float(np.clip(t_s - near.t_s, -self.max_wait_s, self.max_wait_s))
