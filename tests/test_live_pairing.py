@@ -90,6 +90,26 @@ def test_a_stalled_upper_arm_is_propagated_by_its_gyroscope_after_the_wait():
     np.testing.assert_allclose(first.q_world_from_upper, qmult(q0, quat_from_rotvec(g0 * 0.02)), atol=1e-12)
     # propagation is bounded by the wait
     np.testing.assert_allclose(out[-1].q_world_from_upper, qmult(q0, quat_from_rotvec(g0 * 0.1)), atol=1e-12)
+    # further on, an upper arm more than the wait behind is stale: those forearm samples are dropped
+    for k in range(12, 30):
+        out += pairing.add_forearm(0.02 * k, [1.0, 0, 0, 0], [0.02 * k, 0, 0], [0, 0, 9.8], 0.02)
+    assert len(out) == 5 and pairing.extrapolated == 5
+    assert pairing.dropped == 29 - 5 - pairing.waiting
+    # the upper band is back: the waiting forearm samples within the wait of it are paired with it
+    # (propagated back), and the first pair's step counts the time the corrector did not see
+    back = pairing.add_upper(0.6, *upper_at(0.6))
+    back += pairing.add_forearm(0.62, [1.0, 0, 0, 0], [0.62, 0, 0], [0, 0, 9.8], 0.02)
+    back += pairing.add_upper(0.64, *upper_at(0.64))
+    assert [round(p.gyr_forearm_rad_s[0], 2) for p in back] == [0.5, 0.52, 0.54, 0.56, 0.58, 0.62]
+    stepped = [p.dt_s for p in back]
+    assert stepped[0] == pytest.approx(0.02 * (1 + 13), abs=1e-9)  # 0.24 .. 0.48 dropped, 13 steps
+    assert all(dt == pytest.approx(0.02) for dt in stepped[1:])
+    np.testing.assert_allclose(back[-1].gyr_upper_rad_s, upper_at(0.62)[1], atol=1e-12)
+    # no interpolation across the gap: 0.58 is the 0.6 sample propagated back, not a blend with 0.0
+    q6, g6, _ = upper_at(0.6)
+    np.testing.assert_allclose(
+        back[4].q_world_from_upper, qmult(q6, quat_from_rotvec(g6 * -0.02)), atol=1e-12
+    )
 
 
 def test_forearm_samples_with_no_upper_arm_at_all_are_dropped_not_kept():

@@ -6,10 +6,9 @@ independently: each samples on its own crystal (the two sample grids have any ph
 packets arrive interleaved, in BLE bursts and with jitter, so the newest upper-arm sample when a
 forearm sample arrives can be a period or more older than it, or newer. Pairing each forearm sample
 with whatever upper sample came last feeds the corrector a pair that is up to a period apart: a lag
-that biases its axis fits and its heading. Measured on the DIODEM pairs resampled to 50 Hz, with the
-online default corrector fed each forearm sample with the upper one of its instant or, at random half
-of the time, the one before (what two in-phase streams with jitter give): rigid s3-s4 0.54 -> 1.75
-deg, s4-s5 1.05 -> 1.26, foam s3-s4 6.46 -> 7.12 (docs/live.md).
+that biases its axis fits and its heading. Measured through :class:`~armtrack.pipeline.live_solver.
+VqfArmSolver` on the DIODEM pairs resampled to 50 Hz (docs/live.md): rigid s3-s4 1.74-1.76 deg with
+the newest upper sample, 0.54 paired; foam s3-s4 7.35-10.57 against 6.46.
 
 :class:`ForearmPairing` keeps the last few upper-arm samples (time on the clock both sensors share,
 ``q_world_from_upper``, gyroscope, accelerometer) and a queue of forearm samples waiting for an upper
@@ -17,8 +16,11 @@ sample at or after their time. A waiting forearm sample is released as soon as o
 with the upper arm interpolated at its time (slerp for the orientation, linear for rates and
 accelerations). If none arrives within ``max_wait_s`` of the newest time seen (the upper band stalled
 or dropped out), it is released with the newest upper sample propagated by its gyroscope to the
-forearm's time (by at most ``max_wait_s``); with no upper sample at all it is dropped, as before the
-upper band's first sample. Pairs come out in the forearm's order, at most ``max_wait_s`` late: the
+forearm's time, if that sample is at most ``max_wait_s`` older; else (no upper sample yet, or the
+upper band gone) it is dropped (and so is one whose nearest upper samples, around a gap in the upper
+stream, are farther than ``max_wait_s``), and, once pairs have started, its step is added to the next released
+pair's ``dt_s``, so the corrector's clock still counts the time it did not see (its drift model
+widens over it). Pairs come out in the forearm's order, at most ``max_wait_s`` late: the
 heading offset they drive changes over tens of seconds, and the corrector already runs a few samples
 behind in its thread (:mod:`armtrack.pipeline.live_heading`). A clock that goes back (a restart)
 releases everything waiting with the newest upper sample (as it is) and starts over.
@@ -83,8 +85,10 @@ class ForearmPairing:
         self._upper: deque[_Sample] = deque(maxlen=int(history))
         self._waiting: deque[_Sample] = deque()
         self._now_s = -math.inf
+        self._unseen_dt_s = 0.0
+        self._paired_any = False
         #: forearm samples released with an extrapolated upper arm (it had stalled), and dropped
-        #: (no upper sample yet)
+        #: (no upper sample yet, or none within ``max_wait_s``)
         self.extrapolated = 0
         self.dropped = 0
 
@@ -99,7 +103,9 @@ class ForearmPairing:
         """Forearm samples not yet released."""
         return len(self._waiting)
 
-    def add_upper(self, t_s: float, q_world_from_upper: ArrayLike, gyr_rad_s: ArrayLike, acc_m_s2: ArrayLike):
+    def add_upper(
+        self, t_s: float, q_world_from_upper: ArrayLike, gyr_rad_s: ArrayLike, acc_m_s2: ArrayLike
+    ) -> list[SamplePair]:
         """Take one upper-arm sample; return the pairs it releases (list of :class:`SamplePair`)."""
         t = float(t_s)
         out: list[SamplePair] = []
@@ -116,7 +122,7 @@ class ForearmPairing:
         gyr_rad_s: ArrayLike,
         acc_m_s2: ArrayLike,
         dt_s: float | None = None,
-    ):
+    ) -> list[SamplePair]:
         """Take one forearm sample (``dt_s``: its step, passed on to the corrector); return the pairs
         released now (list of :class:`SamplePair`), this sample's among them once an upper sample at
         or after its time is in."""
@@ -133,16 +139,15 @@ class ForearmPairing:
         out = []
         while self._waiting:
             f = self._waiting[0]
-            if self._upper and self._upper[-1].t_s >= f.t_s:
-                out.append(self._pair(f, self._upper_at(f.t_s)))
-            elif self._now_s - f.t_s > self.max_wait_s:
-                if self._upper:
-                    self.extrapolated += 1
-                    out.append(self._pair(f, self._upper_at(f.t_s)))
-                else:
-                    self.dropped += 1
+            after = bool(self._upper) and self._upper[-1].t_s >= f.t_s
+            if not after and self._now_s - f.t_s <= self.max_wait_s:
+                break  # an upper sample at or after it may still come
+            upper = self._upper_at(f.t_s)
+            if upper is None:
+                self._drop(f)
             else:
-                break
+                self.extrapolated += not after
+                out.append(self._pair(f, upper))
             self._waiting.popleft()
         return out
 
@@ -154,27 +159,42 @@ class ForearmPairing:
                 u = self._upper[-1]
                 out.append(self._pair(f, (u.q, u.gyr, u.acc)))
             else:
-                self.dropped += 1
+                self._drop(f)
         self.reset()
         return out
 
-    def _upper_at(self, t_s: float) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """The upper arm at ``t_s``: interpolated between the samples around it, else the nearest one
-        propagated by its gyroscope (by at most ``max_wait_s``)."""
+    def _drop(self, f: _Sample) -> None:
+        self.dropped += 1
+        if self._paired_any and f.dt_s is not None:  # before the first pair the corrector has no clock
+            self._unseen_dt_s += f.dt_s
+
+    def _upper_at(self, t_s: float) -> tuple[FloatArray, FloatArray, FloatArray] | None:
+        """The upper arm at ``t_s``: interpolated between the samples around it (at most two waits
+        apart), else the nearest one propagated by its gyroscope if it is at most ``max_wait_s``
+        away; None when no upper sample is that close (the band was gone)."""
         ups = self._upper
+        if not ups:
+            return None
         for a, b in zip(reversed(list(ups)[:-1]), reversed(ups), strict=False):
             if a.t_s <= t_s <= b.t_s:
+                if b.t_s - a.t_s > 2.0 * self.max_wait_s:
+                    break  # a gap in the upper stream: no interpolation across it
                 if b.t_s <= a.t_s:
                     return b.q, b.gyr, b.acc
                 w = (t_s - a.t_s) / (b.t_s - a.t_s)
                 # slerp: a turned by the fraction w of the rotation from a to b (shortest way)
                 q = qmult(a.q, quat_from_rotvec(w * rotvec_from_quat(qconj_mult(a.q, b.q))))
                 return q, a.gyr + w * (b.gyr - a.gyr), a.acc + w * (b.acc - a.acc)
-        near = ups[-1] if t_s > ups[-1].t_s else ups[0]
-        step = float(np.clip(t_s - near.t_s, -self.max_wait_s, self.max_wait_s))
+        near = min(ups, key=lambda u: abs(u.t_s - t_s))
+        step = t_s - near.t_s
+        if abs(step) > self.max_wait_s:
+            return None
         return qmult(near.q, quat_from_rotvec(near.gyr * step)), near.gyr, near.acc
 
-    @staticmethod
-    def _pair(f: _Sample, upper: tuple[FloatArray, FloatArray, FloatArray]) -> SamplePair:
+    def _pair(self, f: _Sample, upper: tuple[FloatArray, FloatArray, FloatArray]) -> SamplePair:
         q_u, g_u, a_u = upper
-        return SamplePair(q_u, f.q, g_u, f.gyr, a_u, f.acc, f.dt_s)
+        self._paired_any = True
+        dt = f.dt_s
+        if self._unseen_dt_s and dt is not None:
+            dt, self._unseen_dt_s = dt + self._unseen_dt_s, 0.0
+        return SamplePair(q_u, f.q, g_u, f.gyr, a_u, f.acc, dt)
