@@ -23,7 +23,7 @@ pair's ``dt_s``, so the corrector's clock still counts the time it did not see (
 widens over it). Pairs come out in the forearm's order, at most ``max_wait_s`` late: the
 heading offset they drive changes over tens of seconds, and the corrector already runs a few samples
 behind in its thread (:mod:`armtrack.pipeline.live_heading`). A clock that goes back (a restart)
-releases everything waiting with the newest upper sample (as it is) and starts over.
+releases everything waiting with the upper samples so far, by the same rules, and starts over.
 
 Conventions: times in seconds on the shared clock, ``q_world_from_*`` scalar first, rad/s, m/s^2.
 """
@@ -142,24 +142,23 @@ class ForearmPairing:
             after = bool(self._upper) and self._upper[-1].t_s >= f.t_s
             if not after and self._now_s - f.t_s <= self.max_wait_s:
                 break  # an upper sample at or after it may still come
-            upper = self._upper_at(f.t_s)
-            if upper is None:
-                self._drop(f)
-            else:
-                self.extrapolated += not after
-                out.append(self._pair(f, upper))
             self._waiting.popleft()
+            pairs = self._release_one(f)
+            if pairs and not after:
+                self.extrapolated += 1
+            out += pairs
         return out
 
+    def _release_one(self, f: _Sample) -> list[SamplePair]:
+        upper = self._upper_at(f.t_s)
+        if upper is None:
+            self._drop(f)
+            return []
+        return [self._pair(f, upper)]
+
     def _flush(self) -> list[SamplePair]:
-        """A clock went back: release everything waiting with the newest upper sample, start over."""
-        out = []
-        for f in self._waiting:
-            if self._upper:
-                u = self._upper[-1]
-                out.append(self._pair(f, (u.q, u.gyr, u.acc)))
-            else:
-                self._drop(f)
+        """A clock went back: release everything waiting with the upper samples so far, start over."""
+        out = [pair for f in self._waiting for pair in self._release_one(f)]
         self.reset()
         return out
 
