@@ -222,3 +222,28 @@ def test_online_says_when_its_heading_correction_started(joint: str) -> None:
     still, _ = simulate("rest", 20.0, seed=1)
     notes = process_recording(still, "default", online=True, joint=joint).notes
     assert any(n.startswith("online heading correction: never started in 20.0 s") for n in notes), notes
+
+
+def test_an_online_run_that_starts_moving_says_the_bias_is_learnt_in_motion() -> None:
+    """Causal VQF takes the gyroscope bias at rest (1.5 s still); a session that starts moving leaves
+    it to learn the bias in motion, and `process --online` says so. The simulator's motions start
+    with 2 s of rest: cut it off and the note comes; offline (forward-backward VQF) it never does."""
+    rec, _ = simulate("drinking", 20.0, seed=1)
+    assert not any("never still" in n for n in process_recording(rec, online=True).notes)
+    moving = rec.slice(slice(int(np.searchsorted(rec.t, 2.5)), None))
+    notes = process_recording(moving, online=True).notes
+    assert any("upper and forearm never still for 1.5 s in the first 10 s" in n for n in notes), notes
+    assert not any("never still" in n for n in process_recording(moving).notes)
+
+
+def test_the_moving_start_note_names_only_the_sensors_never_still_early() -> None:
+    from armtrack.pipeline.process import START_REST_WITHIN_S, moving_start_note
+
+    t = np.arange(0.0, 30.0, 0.02)
+    still_late = (t > START_REST_WITHIN_S + 1.0) & (t < START_REST_WITHIN_S + 3.0)
+    still_early = (t > 3.0) & (t < 5.0)
+    note = moving_start_note(t, {"upper": still_early, "forearm": still_late})
+    assert note is not None and "forearm never still" in note and "upper" not in note
+    assert moving_start_note(t, {"upper": still_early, "forearm": still_early}) is None
+    short = t < START_REST_WITHIN_S - 1.0  # a recording shorter than the window: nothing to say
+    assert moving_start_note(t[short], {"upper": np.zeros(short.sum(), bool)}) is None

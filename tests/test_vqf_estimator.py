@@ -71,3 +71,19 @@ def test_onboard_estimator_needs_quaternions():
         OnboardEstimator(0.02).process(acc, gyr)
     q = np.tile([2.0, 0, 0, 0], (10, 1))
     np.testing.assert_allclose(OnboardEstimator(0.02).process(acc, gyr, q)[:, 0], 1.0)
+
+
+def test_rest_detection_is_reported_per_sample_of_a_batch():
+    rng = np.random.default_rng(2)
+    n = 400  # 8 s at 50 Hz: 2 s moving, then still
+    acc = np.tile([0.0, 0.0, G], (n, 1)) + rng.normal(0, 0.02, (n, 3))
+    gyr = rng.normal(0, 0.002, (n, 3))
+    gyr[:100] += [0.0, 0.0, 1.5]  # turning about the vertical at 1.5 rad/s
+    est = VqfEstimator(0.02)
+    est.process(acc, gyr)
+    rest = est.rest_detected
+    assert rest.shape == (n,) and rest.dtype == bool
+    assert not rest[:100].any()  # moving
+    first = int(np.argmax(rest))
+    # once VQF's filtered rates have settled (time constant 0.5 s, from 1.5 rad/s) and 1.5 s have passed
+    assert rest[first:].all() and 1.5 < 0.02 * (first - 100) < 4.0

@@ -50,6 +50,10 @@ class VqfEstimator:
         """Forget all state (orientation, bias estimate, rest detection)."""
         self._vqf = vqf.VQF(self.dt_s, **self.params)
         self._periods.reset()
+        #: VQF's rest detection per sample of the latest :meth:`process` call (``(N,)`` bool): the
+        #: samples where it had seen both sensors' readings still for ``restMinT`` (1.5 s) and was
+        #: taking the gyroscope bias from them
+        self.rest_detected = np.zeros(0, dtype=bool)
 
     def update(
         self,
@@ -77,10 +81,12 @@ class VqfEstimator:
         gyr = np.asarray(gyr_rad_s, dtype=float)
         n = len(acc)
         if n == 0:
+            self.rest_detected = np.zeros(0, dtype=bool)
             return np.empty((0, 4))
         if t is not None:
             gyr = gyr * _gyro_scale(self._periods(t, n), self.dt_s)[:, None]
         out = self._vqf.updateBatch(np.ascontiguousarray(gyr), acc)
+        self.rest_detected = np.asarray(out["restDetected"], dtype=bool)
         return np.asarray(out["quat6D"], dtype=float)
 
 

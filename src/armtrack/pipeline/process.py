@@ -56,9 +56,10 @@ class ProcessResult:
 
 
 def _orientations(
-    rec: Recording, method: str, online: bool, orientation: str
+    rec: Recording, method: str, online: bool, orientation: str, rests: dict[str, FloatArray] | None = None
 ) -> tuple[dict[str, FloatArray], dict[str, FloatArray]]:
-    """Per sensor ``q_world_from_sensor (N, 4)`` and, for the report method, Euler angles ``(N, 3)``."""
+    """Per sensor ``q_world_from_sensor (N, 4)`` and, for the report method, Euler angles ``(N, 3)``.
+    ``rests``, if given, receives the causal VQF's rest detection per sensor (``online`` only)."""
     dt = rec.dt_s
     quats: dict[str, FloatArray] = {}
     eulers: dict[str, FloatArray] = {}
@@ -72,7 +73,10 @@ def _orientations(
         elif orientation == "onboard":
             quats[name] = OnboardEstimator(dt).process(s.acc_m_s2, s.gyr_rad_s, s.quat_wxyz, rec.t)
         elif online:
-            quats[name] = VqfEstimator(dt).process(s.acc_m_s2, s.gyr_rad_s, None, rec.t)
+            est = VqfEstimator(dt)
+            quats[name] = est.process(s.acc_m_s2, s.gyr_rad_s, None, rec.t)
+            if rests is not None:
+                rests[name] = est.rest_detected
         else:
             quats[name] = offline_orientation(s.acc_m_s2, s.gyr_rad_s, dt, rec.t)
     return quats, eulers
@@ -116,10 +120,13 @@ def process_recording(
         raise ValueError("the recording has no samples")
     report = progress or (lambda f, s: None)
     report(0.0, "orientation")
-    quats, eulers = _orientations(rec, method, online, orientation)
+    rests: dict[str, FloatArray] = {}
+    quats, eulers = _orientations(rec, method, online, orientation, rests)
     report(0.5, "arm")
     cols: dict[str, FloatArray] = {"t": rec.t.copy()}
     notes: list[str] = []
+    if (note := moving_start_note(rec.t, rests)) is not None:
+        notes.append(note)
     # each gyroscope's rate norm per sample, once for the accelerometer check and the calibration
     gyr_norm = {name: row_norm(s.gyr_rad_s) for name, s in rec.sensors.items()}
     for name in rec.sensor_names:
@@ -283,6 +290,30 @@ def axes_moved_offline_note(time_s: float, angle_deg: float) -> str:
         " and after were corrected with their own axes (the segment calibration is that of the longest"
         " part with identified axes: the angles of the others are offset by the move; recalibrate, or"
         " split the recording there)"
+    )
+
+
+#: Seconds from the first sample within which causal VQF should have seen each sensor at rest (its
+#: ``restMinT``, 1.5 s still) to take the gyroscope bias from it. Without a rest it learns the bias in
+#: motion, over tens of seconds (round 18, a Myo-class bias on real recordings that start moving: the
+#: upper arm's inclination 4.2 deg off in 5-10 s online, 0.9 offline; with 3 s of rest first, as
+#: without the bias).
+START_REST_WITHIN_S = 10.0
+
+
+def moving_start_note(t: FloatArray, rests: dict[str, FloatArray]) -> str | None:
+    """A note when a causal run's VQF saw a sensor at rest nowhere in its first
+    :data:`START_REST_WITHIN_S` seconds (``rests``: VQF's rest detection per sensor); None otherwise."""
+    if len(t) == 0 or t[-1] - t[0] < START_REST_WITHIN_S:
+        return None
+    early = t - t[0] <= START_REST_WITHIN_S
+    moving = [name for name, r in rests.items() if len(r) == len(t) and not np.any(r[early])]
+    if not moving:
+        return None
+    return (
+        f"online: {' and '.join(moving)} never still for 1.5 s in the first {START_REST_WITHIN_S:.0f} s, so"
+        " the causal filters learn the gyroscope bias in motion (tens of seconds); early inclination can"
+        " be a few deg off (hold the arm still for 2-3 s when a session starts)"
     )
 
 
