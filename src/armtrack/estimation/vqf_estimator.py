@@ -51,8 +51,8 @@ class VqfEstimator:
         self._vqf = vqf.VQF(self.dt_s, **self.params)
         self._periods.reset()
         #: VQF's rest detection per sample of the latest :meth:`process` call (``(N,)`` bool): the
-        #: samples where it had seen both sensors' readings still for ``restMinT`` (1.5 s) and was
-        #: taking the gyroscope bias from them
+        #: samples where it had seen this sensor's gyroscope and accelerometer still for ``restMinT``
+        #: (1.5 s) and was taking the gyroscope bias from them
         self.rest_detected = np.zeros(0, dtype=bool)
 
     def update(
