@@ -81,6 +81,9 @@ async def test_live_page_shows_moving_arm_bands_and_buttons(tmp_path: Path) -> N
         await wait_for(lambda: frames_of(user) > n1 + 10)
         await wait_for_text(user, "band-upper", r"upper: connected \| battery 100% \| \d+\.\d Hz")
         await wait_for_text(user, "band-forearm", r"forearm: connected")
+        # the simulated session starts with the arm still: VQF takes each gyroscope's bias from it
+        for band in ("band-upper", "band-forearm"):
+            await wait_for_text(user, band, r"\| gyro bias: from a rest$", timeout_s=10.0)
         await wait_for_text(user, "heading-status", r"^elbow heading: (learning|corrected)")
         # guided calibration starts with "hold still"
         user.find(marker="calibrate").click()

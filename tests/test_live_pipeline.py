@@ -515,3 +515,18 @@ def test_a_frame_propagates_the_upper_arm_to_the_forearm_samples_time_either_way
     got = np.array([a["upper"] for a in probe.asked[12:-1]])
     # the forearm late: the upper's newest sample is a period newer; the upper late: a period older
     np.testing.assert_allclose(got, -DT if late == "forearm" else DT, atol=2e-3)
+
+
+def test_the_solver_says_whether_each_band_took_its_gyro_bias_from_a_rest() -> None:
+    """VQF takes the bias from 1.5 s of stillness; a band that only ever moved has not."""
+    q_u, q_f = static_quats(0.0, 0.5, 0.0, 1.0, 0.0)
+    solver = VqfArmSolver(DT, heading_correction=False)
+    for k in range(150):  # 3 s: the upper band still, the forearm band turning
+        solver.update_sensor(sample("upper", k * DT, q_u))
+        turning = sample("forearm", k * DT, q_f)
+        solver.update_sensor(
+            ImuSample("forearm", k * DT, turning.acc_m_s2, np.array([0.0, 0.0, 1.0]) * (1 + k % 7))
+        )
+        if k == 50:  # 1 s in: not yet
+            assert not solver.bias_from_rest("upper")
+    assert solver.bias_from_rest("upper") and not solver.bias_from_rest("forearm")

@@ -67,7 +67,13 @@ def _band_text(ctrl: LiveController, sensor: str) -> str:
     b = pipe.bands[sensor]
     state = "connected" if pipe.connected(sensor) else "disconnected"
     batt = f"{b.battery_pct:.0f}%" if math.isfinite(b.battery_pct) else "?"
-    return f"{sensor}: {state} | battery {batt} | {b.rate_hz:.1f} Hz | gaps {b.gaps} ({b.lost_samples} lost)"
+    text = f"{sensor}: {state} | battery {batt} | {b.rate_hz:.1f} Hz | gaps {b.gaps} ({b.lost_samples} lost)"
+    from_rest = getattr(pipe.solver, "bias_from_rest", None)
+    if from_rest is not None and b.samples:
+        text += (
+            " | gyro bias: from a rest" if from_rest(sensor) else " | gyro bias: learning (hold still 2 s)"
+        )
+    return text
 
 
 def _heading_text(ctrl: LiveController) -> str:

@@ -54,6 +54,8 @@ class VqfEstimator:
         #: samples where it had seen this sensor's gyroscope and accelerometer still for ``restMinT``
         #: (1.5 s) and was taking the gyroscope bias from them
         self.rest_detected = np.zeros(0, dtype=bool)
+        #: whether VQF's rest detection holds at the latest sample (:meth:`update` or :meth:`process`)
+        self.at_rest = False
 
     def update(
         self,
@@ -67,6 +69,7 @@ class VqfEstimator:
         gyr = np.ascontiguousarray(np.asarray(gyr_rad_s, dtype=float) * scale)
         acc = np.ascontiguousarray(np.asarray(acc_m_s2, dtype=float))
         self._vqf.update(gyr, acc)
+        self.at_rest = bool(self._vqf.getRestDetected())
         return np.asarray(self._vqf.getQuat6D(), dtype=float)
 
     def process(
@@ -87,6 +90,7 @@ class VqfEstimator:
             gyr = gyr * _gyro_scale(self._periods(t, n), self.dt_s)[:, None]
         out = self._vqf.updateBatch(np.ascontiguousarray(gyr), acc)
         self.rest_detected = np.asarray(out["restDetected"], dtype=bool)
+        self.at_rest = bool(self.rest_detected[-1])
         return np.asarray(out["quat6D"], dtype=float)
 
 

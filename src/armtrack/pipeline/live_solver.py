@@ -129,6 +129,7 @@ class _SensorState:
     gyr: FloatArray = field(default_factory=lambda: np.zeros(3))
     heading_rad: float = 0.0
     n: int = 0
+    rest_seen: bool = False
 
 
 class VqfArmSolver:
@@ -188,6 +189,7 @@ class VqfArmSolver:
         if gyr.shape != (3,) or acc.shape != (3,):
             raise ValueError(f"{sample.sensor} sample at t={sample.t_s}: acc and gyr must have shape (3,)")
         st.q_vqf = st.filt.update(acc, gyr, dt_s=dt_s)
+        st.rest_seen = st.rest_seen or st.filt.at_rest
         st.gyr = gyr
         st.n += 1
         self._acc[sample.sensor] = acc
@@ -239,6 +241,12 @@ class VqfArmSolver:
     def ready(self, sensor: str) -> bool:
         """Whether ``sensor`` has had any sample."""
         return self._s[sensor].n > 0
+
+    def bias_from_rest(self, sensor: str) -> bool:
+        """Whether ``sensor``'s VQF has seen it at rest (1.5 s still) since the start, and so took its
+        gyroscope bias from a rest; until then it learns the bias in motion, over tens of seconds,
+        and the inclination can be a few degrees off (docs/accuracy.md, "Round 18")."""
+        return self._s[sensor].rest_seen
 
     def latest_acc(self, sensor: str) -> FloatArray:
         """The latest accelerometer sample of ``sensor`` (m/s^2, sensor frame)."""
