@@ -33,7 +33,7 @@ from bench.accuracy import data, metrics
 from armtrack.core.quat import heading_quat, qmult
 from armtrack.core.sample import ImuSample
 from armtrack.kinematics.joint_model import OnlineElbowOrHingeCorrector
-from armtrack.pipeline.live_solver import VqfArmSolver
+from armtrack.pipeline.live_solver import VqfArmSolver, feed_in_order
 
 FloatArray = np.ndarray
 ARRIVALS = ("jitter", "ble")
@@ -107,29 +107,30 @@ def live_error_deg(tr: data.PairTrial, arrivals: str, feed: str) -> float:
     return metrics.relative_error_deg(tr.t, q_u, q_c, tr.q_true_upper, tr.q_true_forearm, tr.valid)
 
 
-def simulated_frame_errors(seed: int, seconds: float = 120.0, propagate: bool = True) -> FloatArray:
+def simulated_frame_errors(
+    seed: int, seconds: float = 120.0, propagate: bool = True, warmup_s: float = 10.0
+) -> FloatArray:
     """The live solver on the simulator's ``random`` motion: per forearm sample, the frame's elbow
-    flexion, pronation and shoulder elevation errors (deg) after 10 s, ``(M, 3)``; ``propagate`` as
+    flexion, pronation and shoulder elevation errors (deg) after ``warmup_s``, ``(M, 3)``; ``propagate`` as
     the pipeline makes frames (the upper arm's newest sample propagated to the forearm's time by at
     most two periods either way), else the solver's frame with the upper arm as it is."""
     from armtrack.sources.simulator import SimulatedMyoPair
 
     dt = 0.02
     pair, solver = SimulatedMyoPair(seed=seed), VqfArmSolver(dt)
-    est, t_est, truths, last = [], [], [], {}
+    est, t_est, truths = [], [], []
+    t_upper = None
     for chunk in pair.iter_chunks():
         truths.append(chunk.truth)
-        for s in chunk.samples:
-            prev = last.get(s.sensor)
-            solver.update_sensor(s, dt_s=None if prev is None else s.t_s - prev)
-            last[s.sensor] = s.t_s
+        for s in feed_in_order(solver, chunk.samples):
             if s.sensor != "forearm":
+                t_upper = s.t_s
                 continue
             if len(est) % 50 == 0:
                 solver.heading.flush()  # the corrector has seen every pair so far: repeatable
             ex = {}
-            if propagate and "upper" in last:
-                ex["upper"] = float(np.clip(s.t_s - last["upper"], -2 * dt, 2 * dt))
+            if propagate and t_upper is not None:
+                ex["upper"] = float(np.clip(s.t_s - t_upper, -2 * dt, 2 * dt))
             f = solver.frame(s.t_s, ex)
             est.append((f.elbow_flexion_deg, f.elbow_pronation_deg, f.shoulder_elevation_deg))
             t_est.append(s.t_s)
@@ -143,7 +144,7 @@ def simulated_frame_errors(seed: int, seconds: float = 120.0, propagate: bool = 
         axis=1,
     )
     err = np.abs(np.array(est) - truth)
-    return np.minimum(err, 360 - err)[t_est > 10.0]
+    return np.minimum(err, 360 - err)[t_est > warmup_s]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import asyncio
 import math
+import sys
 from collections.abc import AsyncIterator
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -23,7 +25,7 @@ from armtrack.core.recording import GRAVITY_M_S2
 from armtrack.core.sample import ImuSample
 from armtrack.pipeline.live import LivePipeline, run_live
 from armtrack.pipeline.live_calib import GuidedCalibration
-from armtrack.pipeline.live_solver import VqfArmSolver
+from armtrack.pipeline.live_solver import VqfArmSolver, feed_in_order
 from armtrack.pipeline.live_sources import BandEvent, pace
 
 DT = 0.02
@@ -108,33 +110,14 @@ def test_static_pose_angles_match_truth(flex, pron, plane, elev, heading) -> Non
 
 
 def test_moving_arm_angles_match_truth_with_heading_correction() -> None:
-    """Simulated Myos (drifting bias, 40 deg apart in onboard heading): ISB elbow angles after warm-up."""
-    from armtrack.sources.simulator import SimulatedMyoPair
+    """Simulated Myos (drifting bias, 40 deg apart in onboard heading): ISB elbow angles after warm-up
+    (the loop `bench/live_accuracy.py` prints figures from; the solver's frame, unpropagated)."""
+    repo = str(Path(__file__).resolve().parents[1])
+    if repo not in sys.path:
+        sys.path.insert(0, repo)
+    from bench.live_accuracy import simulated_frame_errors
 
-    pair = SimulatedMyoPair(seed=3)
-    solver = VqfArmSolver(DT)
-    est, t_est, truths, last = [], [], [], {}
-    for chunk in pair.iter_chunks():
-        truths.append(chunk.truth)
-        for s in chunk.samples:
-            prev = last.get(s.sensor)
-            solver.update_sensor(s, dt_s=None if prev is None else s.t_s - prev)
-            last[s.sensor] = s.t_s
-            if s.sensor == "forearm":
-                if len(est) % 50 == 0:
-                    solver.heading.flush()
-                f = solver.frame(s.t_s)
-                est.append((f.elbow_flexion_deg, f.elbow_pronation_deg))
-                t_est.append(s.t_s)
-        if chunk.truth.t[-1] > 60.0:
-            break
-    solver.reset()  # stops the worker
-    t = np.concatenate([c.t for c in truths])
-    flex = np.degrees(np.concatenate([c.elbow_flexion_rad for c in truths]))
-    pron = np.degrees(np.concatenate([c.elbow_pronation_rad for c in truths]))
-    t_est = np.array(t_est)
-    err = np.abs(np.array(est) - np.stack([np.interp(t_est, t, flex), np.interp(t_est, t, pron)], axis=1))
-    err = np.minimum(err, 360 - err)[t_est > 15.0]
+    err = simulated_frame_errors(3, seconds=60.0, propagate=False, warmup_s=15.0)
     assert err[:, 0].mean() < 3.0 and err[:, 1].mean() < 4.0, err.mean(axis=0)
 
 
@@ -293,14 +276,10 @@ def test_guided_calibration_finds_a_twisted_band_on_simulated_myos() -> None:
     cfg = SimConfig().with_geometry(upper_twist_rad=math.radians(60.0))
     pair = SimulatedMyoPair(cfg, seed=2, motions=("rest", "drinking"), segment_s=8.0)
     solver, guide = VqfArmSolver(DT), GuidedCalibration()
-    last: dict[str, float] = {}
     truth = None
     for chunk in pair.iter_chunks():
         truth = chunk.truth
-        for smp in chunk.samples:
-            prev = last.get(smp.sensor)
-            solver.update_sensor(smp, dt_s=None if prev is None else smp.t_s - prev)
-            last[smp.sensor] = smp.t_s
+        for smp in feed_in_order(solver, chunk.samples):
             if smp.sensor != "forearm":
                 continue
             if smp.t_s > 3.0 and guide.step == "idle":

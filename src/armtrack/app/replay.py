@@ -10,7 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from armtrack.core.frame import ArmFrame, frames_from_table
-from armtrack.pipeline.live_solver import VqfArmSolver
+from armtrack.pipeline.live_solver import VqfArmSolver, feed_in_order
 from armtrack.pipeline.live_sources import load_recording_file, samples_from_recording
 
 
@@ -37,12 +37,8 @@ def load_replay_frames(path: str | Path) -> list[ArmFrame]:
     rec = load_recording_file(path)
     solver = VqfArmSolver(rec.dt_s)
     frames: list[ArmFrame] = []
-    last_t: dict[str, float] = {}
     trigger = "forearm" if "forearm" in rec.sensors else "upper"
-    for s in samples_from_recording(rec):
-        prev = last_t.get(s.sensor)
-        solver.update_sensor(s, dt_s=None if prev is None or s.t_s <= prev else s.t_s - prev)
-        last_t[s.sensor] = s.t_s
+    for s in feed_in_order(solver, samples_from_recording(rec)):
         if s.sensor == trigger:
             f = solver.frame(s.t_s)
             f.upper_connected = solver.ready("upper")

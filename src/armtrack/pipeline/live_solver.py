@@ -25,6 +25,7 @@ angles are degrees (it is an edge type).
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
@@ -105,6 +106,18 @@ _NEEDS_FOREARM = (
     "elbow_angle_deg", "elbow_flexion_deg", "elbow_pronation_deg", "elbow_carrying_deg",
     "forearm_quat_wxyz", "rel_quat_wxyz", "wrist_pos_m",
 )  # fmt: skip
+
+
+def feed_in_order(solver: ArmSolver, samples: Iterable[Any]) -> Iterator[Any]:
+    """Give ``samples`` (``ImuSample``-like, in arrival order) to ``solver`` one by one, each with the
+    step from its sensor's previous sample (None for the first, or where the time does not
+    increase), and yield each once it is in: the loop of a replay or of a run on the simulator."""
+    last_t: dict[str, float] = {}
+    for s in samples:
+        prev = last_t.get(s.sensor)
+        solver.update_sensor(s, dt_s=None if prev is None or s.t_s <= prev else s.t_s - prev)
+        last_t[s.sensor] = s.t_s
+        yield s
 
 
 def _blank_unknown(frame: ArmFrame, *, upper: bool, forearm: bool) -> ArmFrame:
