@@ -12,18 +12,22 @@ the newest upper sample, 0.54 paired; foam s3-s4 7.35-10.57 against 6.46.
 
 :class:`ForearmPairing` keeps the last few upper-arm samples (time on the clock both sensors share,
 ``q_world_from_upper``, gyroscope, accelerometer) and a queue of forearm samples waiting for an upper
-sample at or after their time. A waiting forearm sample is released as soon as one arrives, paired
-with the upper arm interpolated at its time (slerp for the orientation, linear for rates and
-accelerations). If none arrives within ``max_wait_s`` of the newest time seen (the upper band stalled
-or dropped out), it is released with the newest upper sample propagated by its gyroscope to the
-forearm's time, if that sample is at most ``max_wait_s`` older; else (no upper sample yet, or the
-upper band gone) it is dropped (and so is one whose nearest upper samples, around a gap in the upper
-stream, are farther than ``max_wait_s``), and, once pairs have started, its step is added to the next released
-pair's ``dt_s``, so the corrector's clock still counts the time it did not see (its drift model
-widens over it). Pairs come out in the forearm's order, at most ``max_wait_s`` late: the
-heading offset they drive changes over tens of seconds, and the corrector already runs a few samples
-behind in its thread (:mod:`armtrack.pipeline.live_heading`). A clock that goes back (a restart)
-releases everything waiting with the upper samples so far, by the same rules, and starts over.
+sample at or after their time. Each waiting forearm sample is released by one rule:
+
+* an upper sample at or after it is in: paired with the upper arm interpolated at its time (slerp
+  for the orientation, linear for rates and accelerations), unless the two samples around it are
+  more than two waits apart (a gap in the upper stream: no interpolation across it);
+* otherwise, once it is ``max_wait_s`` older than the newest time seen (the upper band stalled):
+  paired with the nearest upper sample propagated by its gyroscope, if that is at most
+  ``max_wait_s`` away;
+* no upper sample that close (none yet, or the band gone): dropped; once pairs have started, its
+  step is added to the next released pair's ``dt_s``, so the corrector's clock still counts the time
+  it did not see (its drift model widens over it).
+
+Pairs come out in the forearm's order, at most ``max_wait_s`` late: the heading offset they drive
+changes over tens of seconds, and the corrector already runs a few samples behind in its thread
+(:mod:`armtrack.pipeline.live_heading`). A clock that goes back (a restart) releases everything
+waiting by the same rule and starts over.
 
 Conventions: times in seconds on the shared clock, ``q_world_from_*`` scalar first, rad/s, m/s^2.
 """
