@@ -99,6 +99,55 @@ def test_a_started_correction_is_not_withdrawn_before_the_first_comparison():
     assert max(f for f in fits[start:before_hinge] if np.isfinite(f)) > 1.0  # a later re-fit failed it
 
 
+def test_a_later_re_fit_that_fails_its_own_model_holds_the_heading_before_the_first_comparison():
+    """The same hinge (seed 10): its later re-fit fails its check (residual > 1) before the hinge
+    filter starts, and the output holds the heading it had, while the 2-DoF filter itself moves to
+    that re-fit's heading; a passing re-fit or the first comparison ends the hold. Before the hold,
+    the output followed the failing fit (seconds 1-10: 31.2 deg; held: 18.7)."""
+    s = make(seed=10, seconds=12.0, dt=0.02, dof=1)
+    corr = OnlineElbowOrHingeCorrector(0.02)
+    rows = []
+    for row in zip(s.q_u, s.q_f, s.gyr_u, s.gyr_f, strict=True):
+        before = corr.delta_rad
+        corr.update(*row)
+        rows.append(
+            (before, corr.delta_rad, corr.elbow.delta_rad, corr.heading_held, corr.elbow.fit_residual)
+        )
+    held = [r for r in rows if r[3]]
+    assert held and corr.held_s == pytest.approx(0.02 * len(held))
+    start = rows.index(held[0])
+    assert held[0][1] == held[0][0]  # the heading in use before the failing re-fit
+    assert all(r[1] == held[0][1] for r in held)  # held, not drifting with the 2-DoF filter
+    assert all(r[4] > 1.0 for r in held)  # only while the latest re-fit fails its check
+    assert max(abs(r[2] - r[1]) for r in held) > np.deg2rad(5.0)  # the 2-DoF filter moved away
+    assert not rows[start - 1][3] and corr.initialized
+    assert not any(r[3] for r in rows[start + len(held) :])  # one span, ended
+
+
+def test_process_online_notes_the_held_heading():
+    from armtrack.pipeline.process import online_held_note
+
+    note = online_held_note(2.54)
+    assert note.startswith("online heading correction: for 2.5 s the heading was held")
+    assert "did not explain the motion it was fitted on" in note
+
+
+def test_the_live_status_says_the_heading_is_held():
+    from armtrack.pipeline.live_heading import BackgroundHeadingCorrector
+
+    bg = BackgroundHeadingCorrector(0.02)
+    try:
+        bg.initialized = True
+        bg.corrector.model = "elbow"
+        bg.corrector._held = 0.3
+        assert bg.corrector.heading_held
+        assert bg.status.startswith("elbow heading: held where it was")
+        bg.corrector._held = None
+        assert not bg.status.startswith("elbow heading: held")
+    finally:
+        bg.close()
+
+
 def test_a_myo_arm_with_pronation_keeps_the_2dof_filter_exactly():
     """Simulated Myo bands, drinking (flexion with pronation): the 2-DoF model explains the motion far
     better, so the output is the 2-DoF filter's, sample for sample."""

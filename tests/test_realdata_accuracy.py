@@ -178,3 +178,22 @@ def test_a_parallel_2dof_fit_gives_way_to_a_hinge_that_fits_even_with_unidentifi
         assert r.model == "hinge" and "from parallel, a hinge" in r.note, r.note
         assert not r.hinge_axes.excited
         assert err < 3.0, f"{tr.name}: {err:.2f} deg"
+
+
+@pytest.mark.skipif(not (DATA / "openaxes").is_dir(), reason="../shared/data/openaxes absent")
+def test_a_2dof_re_fit_that_fails_its_own_model_does_not_move_the_online_heading():
+    """OpenAXES circle-250 with a Myo-class gyroscope bias (`variants.gyro_biased`): before the hinge
+    filter starts, the 2-DoF filter's second re-fit (6.9 s) fails its own noise model (residual 5.3)
+    and lands 98 deg from the running heading; the output followed it, 42-49 deg off for 3 s (5.95
+    over the run). Held where it was: 1.17, the heading held for those seconds."""
+    from bench.accuracy import anchors, data, metrics, variants
+
+    from armtrack.kinematics.joint_model import OnlineElbowOrHingeCorrector
+
+    tr = variants.gyro_biased(next(t for t in data.load_openaxes() if t.name.endswith("circle-250")))
+    q_u, q_f = anchors.vqf_pair(tr)
+    corr = OnlineElbowOrHingeCorrector(tr.dt)
+    q_c = corr.process(q_u, q_f, tr.upper.gyr, tr.forearm.gyr, tr.upper.acc, tr.forearm.acc, t=tr.t)
+    err = metrics.joint_angle_error_deg(tr.t, q_u, q_c, tr.q_true_upper, tr.q_true_forearm, tr.valid)
+    assert 1.0 < corr.held_s < 5.0
+    assert err < 1.5, f"{tr.name}: online default {err:.2f} deg"

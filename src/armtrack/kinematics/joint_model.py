@@ -445,6 +445,12 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
     seconds); where the two headings start at random, uncorrected is no better on average than the
     rejected output (synthetic random-start hinges), and what the check buys is that the output
     says it is uncorrected instead of passing a 2-DoF heading that fails its own model as corrected.
+    Once accepted, a later re-fit that fails that check before the first comparison does not move the
+    heading: the output holds the heading it had (:attr:`heading_held`, :attr:`held_s` seconds of
+    it) until a re-fit passes again or the comparison decides. A fit that does not explain its own
+    motion gives no heading to go by, and the 6D headings drift slowly meanwhile (OpenAXES
+    circle-250 with a Myo-class gyroscope bias: a re-fit with residual 5.3, 98 deg from the running
+    heading, took the output 42-49 deg off for 3 s, 5.95 deg over the run; held: 1.17).
 
     Interface as the two filters: :meth:`update` (one sample) returns the corrected
     ``q_world_from_forearm`` (4,), :meth:`process` does arrays; :attr:`delta_rad` (rad) is the heading
@@ -453,7 +459,8 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
     :attr:`switches` ``(s since the first sample, model)`` each time the choice changed,
     :attr:`axes_moves` the moves the filter in use reported, :attr:`axes_identified` whether the motion
     so far identified the axes in use, :attr:`unidentified_s` seconds of corrected output with axes it
-    had not (and :attr:`unidentified_message`, the latest such fit's reason).
+    had not (and :attr:`unidentified_message`, the latest such fit's reason), :attr:`held_s` seconds
+    of output with the heading held.
     """
 
     def __init__(self, dt_s: float) -> None:
@@ -472,10 +479,13 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
         self.model_s = {"elbow": 0.0, "hinge": 0.0}
         self.unidentified_s = 0.0
         self.unidentified_message = ""
+        self.held_s = 0.0
         self.switches: list[tuple[float, str]] = []
         self._moves_in_use: list[tuple[str, int]] = []  # (model, index in its filter's axes_moves)
         self._choice: str | None = None  # the residual comparison's latest verdict (None: none yet)
         self._elbow_accepted = False  # the 2-DoF output passed its check before the first comparison
+        self._held: float | None = None  # the heading held while a later 2-DoF re-fit fails its check
+        self._elbow_refits = 0
         self._clock = hm.StartClock()
         self._stride = max(1, round(1.0 / (CHOICE_RATE_HZ * self.dt_s)))
         self._count = 0
@@ -546,6 +556,17 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
             # nothing against it), and kept from then on: a started correction is not withdrawn; not
             # a fit with parallel axes, whose heading its constraint does not observe (below)
             self._elbow_accepted = not self.elbow.fit_residual > 1.0 and not self._elbow_is_hinge()
+        elif self.elbow.refits != self._elbow_refits:
+            # a later re-fit of the accepted 2-DoF output: before the first comparison, one that fails
+            # its own noise model does not move the heading in use (class docstring)
+            failed = self._choice is None and self.model == "elbow" and self.elbow.fit_residual > 1.0
+            if not failed:
+                self._held = None
+            elif self._held is None:
+                self._held = self.delta_rad
+        self._elbow_refits = self.elbow.refits
+        if self._choice is not None:
+            self._held = None  # the comparison decides from here on
         model = self._model_in_use()
         if model != self.model:
             if model is not None:
@@ -558,8 +579,11 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
             self.delta_rad = 0.0 if self._elbow_is_hinge() else self.elbow.start_heading_rad
         else:
             f = self.elbow if model == "elbow" else self.hinge
-            self.delta_rad = float(f.delta_rad)
+            held = self.heading_held
+            self.delta_rad = float(self._held if held else f.delta_rad)
             self.model_s[model] += dt
+            if held:
+                self.held_s += dt
             if not self.axes_identified:
                 self.unidentified_s += dt
                 self.unidentified_message = self.elbow.axes.message if self.elbow.axes is not None else ""
@@ -567,6 +591,12 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
         self._moves_seen = {"elbow": len(self.elbow.axes_moves), "hinge": len(self.hinge.axes_moves)}
         self._clock.mark(self.initialized)
         return turn_heading(q_f, self.delta_rad)
+
+    @property
+    def heading_held(self) -> bool:
+        """Whether the output's heading is held where it was, because a later 2-DoF re-fit failed its own
+        noise model before the first comparison (class docstring)."""
+        return self.model == "elbow" and self._held is not None
 
     @property
     def provisional(self) -> bool:

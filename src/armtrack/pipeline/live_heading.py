@@ -106,6 +106,12 @@ class BackgroundHeadingCorrector:
                 "elbow heading: learning the elbow's axes from the motion (move the upper arm in several"
                 f" directions while bending the elbow); {until}"
             )
+        if getattr(self.corrector, "heading_held", False):
+            return (
+                "elbow heading: held where it was: the latest fit of the elbow's axes did not explain the"
+                " motion it was fitted on (keep moving: a fit that does, or the comparison with the hinge"
+                " model, takes over)"
+            )
         if getattr(self.corrector, "axes_identified", True) is False:
             return (
                 "elbow heading: corrected from the elbow's constraint, but the motion so far has not"

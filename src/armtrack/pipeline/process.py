@@ -227,6 +227,8 @@ def _correct_heading(
                     corr.unidentified_s, sum(corr.model_s.values()), corr.unidentified_message
                 )
             )
+        if isinstance(corr, OnlineElbowOrHingeCorrector) and corr.held_s > 0:
+            notes.append(online_held_note(corr.held_s))
         if isinstance(corr, OnlineElbowOrHingeCorrector) and corr.model_s["hinge"] > 0:
             notes.append(online_model_note(corr.model_s, corr.switches))
             if corr.model_s["hinge"] > corr.model_s["elbow"]:
@@ -270,6 +272,16 @@ def online_unidentified_note(unidentified_s: float, corrected_s: float, message:
         f" the motion so far had not identified the elbow's axes{why}; there the relative heading rests"
         " on a guess, the heading that bends the elbow least (bands' x along the limb assumed), and can be"
         " several degrees of elbow angle off while the upper arm stays still"
+    )
+
+
+def online_held_note(held_s: float) -> str:
+    """What the user should know when the online 2-DoF correction held its heading because a re-fit
+    did not explain its own motion (before the first comparison with the hinge model)."""
+    return (
+        f"online heading correction: for {held_s:.1f} s the heading was held where it was, as a re-fit"
+        " of the elbow's axes did not explain the motion it was fitted on; there the forearm's heading"
+        " drifts as its 6D orientation does"
     )
 
 

@@ -153,6 +153,11 @@ class OnlineElbowHeadingCorrector(OnlineStage):
         return self._start.heading_rad
 
     @property
+    def refits(self) -> int:
+        """How many re-fits have run (each sets :attr:`axes` and :attr:`fit_residual`)."""
+        return self._next
+
+    @property
     def axes_moves(self) -> list[tuple[float, float]]:
         """Re-fits that moved the axes (a band moved on the limb): ``(s since the first sample, deg)``."""
         return self._axes_watch.moves
