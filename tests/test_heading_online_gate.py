@@ -32,10 +32,11 @@ def test_axes_angle_is_sign_blind_and_measures_the_rotation(v, ang, flip):
     assert abs(heading._axes_angle(a, b) - ang) < 1e-6
 
 
-def test_fits_that_never_agree_correct_provisionally_with_the_newest_one(monkeypatch):
+def test_fits_that_never_agree_correct_provisionally_with_the_one_that_fits_the_hinge(monkeypatch):
     """Fits that keep jumping by more than the consistency angle never confirm the axes; the
-    correction runs on the newest fit meanwhile (the 6D filters' relative heading starts anywhere, so
-    uncorrected is no better a guess), and every re-solve replaces it."""
+    correction runs provisionally meanwhile (the 6D filters' relative heading starts anywhere, so
+    uncorrected is no better a guess), with the newest fit unless it misfits the hinge against the
+    axes in use on the same data: here every other fit is turned 30 deg, and the right ones stay."""
     s = make(seed=21, seconds=20.0, dt=0.02)
     real = heading._estimate_axes
     fits = []
@@ -52,7 +53,9 @@ def test_fits_that_never_agree_correct_provisionally_with_the_newest_one(monkeyp
     q = corr.process(*(getattr(s, n) for n in ARGS))
     assert len(fits) >= 3  # several re-solves happened
     assert corr.initialized and not corr.axes_confirmed
-    assert heading._axes_angle(corr.axes, fits[-1]) < 1e-9  # the newest fit is the one in use
+    assert heading._axes_angle(fits[-1], fits[-2]) > np.deg2rad(20.0)  # the premise: they jump
+    right = [f for k, f in enumerate(fits) if k % 2 == 0]
+    assert min(heading._axes_angle(corr.axes, f) for f in right) < 1e-9  # a right fit is in use
     err = rel_error_deg(s.q_u, q, s.q_u_true, s.q_f_true)
     raw = rel_error_deg(s.q_u, s.q_f, s.q_u_true, s.q_f_true)
     late = s.t > 10

@@ -197,3 +197,16 @@ def test_a_2dof_re_fit_that_fails_its_own_model_does_not_move_the_online_heading
     err = metrics.joint_angle_error_deg(tr.t, q_u, q_c, tr.q_true_upper, tr.q_true_forearm, tr.valid)
     assert 1.0 < corr.held_s < 5.0
     assert err < 1.5, f"{tr.name}: online default {err:.2f} deg"
+
+
+def test_an_unconfirmed_first_fit_stays_against_later_fits_that_misfit_the_hinge(foam):
+    """DIODEM foam s3-s4 started 30 s late: the online hinge filter's first fit (5 s of motion) is
+    right; the next two, 25 deg away, agree with each other and leave the hinge's two world axes
+    9.6-9.7 deg apart (the first: 1.8). They replaced it (22 deg in seconds 5-10, 8.54 over the run);
+    compared on the same data, the first stays: 6.45."""
+    from bench.accuracy import anchors, metrics, variants
+
+    tr = variants.late_start(foam[1], 30.0)
+    q_u, q_f = anchors.armtrack_online(tr)
+    err = metrics.relative_error_deg(tr.t, q_u, q_f, tr.q_true_upper, tr.q_true_forearm, tr.valid)
+    assert err < 7.0, f"{tr.name}: online {err:.2f} deg"

@@ -40,13 +40,16 @@ still moves when more motion is added is not determined by the data yet); before
 runs *provisionally* on the newest excited fit, each re-solve replacing it: the two 6D filters'
 relative heading starts wherever the sensors happen to point, so leaving it uncorrected is no better a
 guess than an unconfirmed fit (DIODEM with its IMUs turned on their segments: 140-150 deg off
-uncorrected, the first fits' headings within 13 deg). Once confirmed, (1)
-during the schedule a fit that does not agree with the one before it does not replace the axes in use
-(the heading is re-solved with those): the gyroscope fit on a few seconds of soft-mounted motion has
-near-equal-cost minima far from the joint's axes; (2) at any re-solve, a fit whose corrected hinge
+uncorrected, the first fits' headings within 13 deg). Once confirmed, during the schedule a fit that
+does not agree with the one before it does not replace the axes in use (the heading is re-solved
+with those): the gyroscope fit on a few seconds of soft-mounted motion has near-equal-cost minima far
+from the joint's axes. Once started (confirmed or not), at any re-solve a fit whose corrected hinge
 leaves the two world axes further apart (median, :func:`hinge_misfit_rad`) than
 :data:`ONLINE_HINGE_MISFIT_RAD` is compared with the axes in use re-solved on the same data, and the
-pair that leaves them closer is kept (a slid band's new axes fit the new data better, so they win).
+pair that leaves them closer is kept (a slid band's new axes fit the new data better, so they win;
+and an unconfirmed first fit stays against later ones that misfit: DIODEM foam s3-s4 started 30 s
+late, whose second and third fits, 25 deg from the first and agreeing with each other, left the
+hinge's world axes 9.6-9.7 deg apart against the first's 1.8: 8.54 -> 6.45 deg).
 A wrong early lock (poor first axes, an axis near vertical where the heading is unobservable) is so
 replaced within one schedule step. The re-solves cost O(history) at those instants only (the
 history is capped at the window once the schedule is done); every other sample is O(1). Before the
@@ -122,8 +125,9 @@ ONLINE_RESTART_STD_RAD = np.deg2rad(2.0)
 #: Online axes are confirmed once two successive re-solves agree to within this angle (rad): twice
 #: the 3 deg axis noise of the heading model. An axis fit that still moves by more when 50 % more
 #: motion is added is not yet determined by the data, whatever its information figure says; until
-#: then each re-solve takes the newest fit (a provisional correction), and the rules that keep the
-#: axes in use against a re-fit apply only to confirmed ones.
+#: then each re-solve takes the newest fit (a provisional correction) unless the newest misfits the
+#: hinge (:data:`ONLINE_HINGE_MISFIT_RAD`), and the rules that prefer the axes in use to a re-fit
+#: apply only to confirmed ones.
 ONLINE_AXIS_CONSISTENCY_RAD = 2 * hm.AXIS_NOISE_RAD
 
 #: Once started (1 DoF), a re-fit whose median angle between the corrected world directions of its two
@@ -502,13 +506,14 @@ class OnlineHeadingCorrector(OnlineStage):
         )
         if (
             refine
-            and confirmed
+            and self.initialized
             and self.axes is not None
             and axes is not self.axes
             and (misfit := hinge_misfit_rad(q_u, hc)) > ONLINE_HINGE_MISFIT_RAD
         ):
             # the new fit leaves the hinge's two world axes far apart: keep the axes in use if they,
-            # re-solved on the same data, leave them closer
+            # re-solved on the same data, leave them closer (provisional ones too: a comparison on
+            # the same data, not a preference for the axes in use)
             hc_in_use = correct_heading_offline(
                 t, q_u, q_f, g_u, g_f, a_u, a_f, axes=self.axes, dof=self.dof, refine_axes=True
             )
