@@ -146,6 +146,39 @@ def test_a_desynchronised_forearm_reads_its_signal_lag_late(lag_ms, f_hz):
         )
 
 
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1))
+def test_myo_noise_is_small_white_and_on_the_myos_int16_grid(seed):
+    """Per axis: gyroscope 0.06 deg/s, accelerometer 4 mg rms (the simulator's Myo), each value a
+    whole number of the Myo's least significant bits; the truth and the clock untouched."""
+    tr = _trial("relative", n=4000, seed=seed % 1000)
+    tr = replace(tr, upper=data.Imu(tr.upper.acc * 9.8, tr.upper.gyr))
+    m = variants.myo_noise(tr, seed)
+    gyr_lsb, acc_lsb = np.deg2rad(1 / 16), 9.80665 / 2048
+    for side in ("upper", "forearm"):
+        a, b = getattr(tr, side), getattr(m, side)
+        np.testing.assert_allclose(b.gyr / gyr_lsb, np.round(b.gyr / gyr_lsb), atol=1e-6)
+        np.testing.assert_allclose(b.acc / acc_lsb, np.round(b.acc / acc_lsb), atol=1e-6)
+        dg, da = np.rad2deg(b.gyr - a.gyr), (b.acc - a.acc) / 9.80665
+        assert 0.055 < dg.std() < 0.075 and abs(dg.mean()) < 0.01  # 0.06 and the rounding's 0.018
+        assert 0.0037 < da.std() < 0.0044
+        assert abs(np.corrcoef(dg[:-1, 0], dg[1:, 0])[0, 1]) < 0.1  # white
+    for kept in ("t", "q_true_upper", "q_true_forearm", "valid"):
+        np.testing.assert_array_equal(getattr(m, kept), getattr(tr, kept))
+
+
+def test_as_a_myo_is_the_bias_and_the_noise_at_50_hz_seeded_by_name():
+    tr = replace(_trial("relative", "pair at 50 Hz", n=1000), t=np.arange(1000) * 0.02)
+    m = variants.as_a_myo(tr)
+    assert m.name == "pair as a Myo (50 Hz, bias, noise)"
+    again = variants.as_a_myo(tr)
+    np.testing.assert_array_equal(m.upper.gyr, again.upper.gyr)
+    offset = np.rad2deg(m.forearm.gyr - tr.forearm.gyr).mean(axis=0)
+    assert np.all(np.abs(offset) < 1.2) and np.any(np.abs(offset) > 0.05)  # the bias is in
+    with pytest.raises(ValueError, match="needs a 50 Hz trial"):
+        variants.as_a_myo(_trial("relative"))
+
+
 def test_the_variants_of_a_trial_by_kind_in_the_printed_order():
     tr = replace(_trial("relative", "pair", n=5100), meta={"dataset": "diodem"})  # 51 s
     names = [v.name for v in variants.variants([tr])]
@@ -165,5 +198,7 @@ def test_the_variants_of_a_trial_by_kind_in_the_printed_order():
     ]
     oa = replace(tr, meta={"dataset": "openaxes"})
     assert "pair at 50 Hz" in [v.name for v in variants.variants([oa], ("50hz",))]
+    assert [v.name for v in variants.variants([oa], ("myo",))] == ["pair as a Myo (50 Hz, bias, noise)"]
+    assert variants.variants([tr], ("myo",)) == []  # DIODEM's are loaded at 50 Hz by main()
     with pytest.raises(ValueError, match="unknown variant kinds"):
         variants.variants([tr], ("sideways",))

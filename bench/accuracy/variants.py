@@ -29,7 +29,12 @@ recordings that no parameter was chosen on (diagnosis only, nothing in armtrack 
   tolerance of every method to a desynchronised pair;
 * **50 Hz** (the Myo's rate): DIODEM resampled to 50 Hz instead of the bench's 100 Hz (truth aligned
   with the same convention), OpenAXES from 125 Hz, so a constant counted in samples instead of
-  seconds shows.
+  seconds shows;
+* **as a Myo**: all of a Myo's measurement at once, as the simulator's sensor model has it: 50 Hz,
+  each IMU's gyroscope bias (as *gyro bias*), white noise (0.06 deg/s gyroscope, 4 mg accelerometer,
+  per axis) and the Myo's int16 quantisation (1/16 deg/s, 1/2048 g) on top of the recording's own
+  sensors: the conditions a Myo user's recordings have together, which the single-condition
+  variants test apart.
 
 For each variant: the best anchor (VQF, VQF + 1D corr., RING when installed), armtrack offline and
 online (the hinge path, ``dof=1``, as in ``bench.accuracy``), and whether the issue's targets hold
@@ -52,6 +57,8 @@ from bench.accuracy.run import score_pair
 from scipy.spatial.transform import Rotation
 
 from armtrack.core.quat import qmult, quat_from_rotation, slerp_series
+from armtrack.core.recording import GRAVITY_M_S2
+from armtrack.sources.simulator.sensor_model import ACC_LSB_PER_G, GYR_LSB_PER_DEG_S, SensorModel
 
 T0_S = (15.0, 30.0)
 METHODS = (
@@ -210,14 +217,52 @@ def at_50_hz(tr: data.PairTrial) -> data.PairTrial:
     )
 
 
+def myo_noise(tr: data.PairTrial, seed: int | None = None) -> data.PairTrial:
+    """``tr`` with a Myo's white noise and int16 quantisation on each IMU (module docstring).
+
+    Noise as :class:`armtrack.sources.simulator.sensor_model.SensorModel`'s defaults (gyroscope
+    ``gyr_noise_deg_s``, accelerometer ``acc_noise_g`` per axis), then each value rounded to the Myo's
+    least significant bit (1/16 deg/s, 1/2048 g). The truth is unchanged; ``seed`` defaults to one
+    drawn from the recording's name.
+    """
+    if seed is None:
+        seed = zlib.crc32(f"noise {tr.name}".encode())
+    rng = np.random.default_rng(seed)
+    model = SensorModel()
+    gyr_lsb_rad_s = np.deg2rad(1.0 / GYR_LSB_PER_DEG_S)
+    acc_lsb_m_s2 = GRAVITY_M_S2 / ACC_LSB_PER_G
+
+    def noisy(imu: data.Imu) -> data.Imu:
+        n = len(imu.gyr)
+        gyr = imu.gyr + rng.standard_normal((n, 3)) * np.deg2rad(model.gyr_noise_deg_s)
+        acc = imu.acc + rng.standard_normal((n, 3)) * model.acc_noise_g * GRAVITY_M_S2
+        return data.Imu(
+            np.round(acc / acc_lsb_m_s2) * acc_lsb_m_s2, np.round(gyr / gyr_lsb_rad_s) * gyr_lsb_rad_s
+        )
+
+    return replace(tr, upper=noisy(tr.upper), forearm=noisy(tr.forearm))
+
+
+def as_a_myo(tr50: data.PairTrial) -> data.PairTrial:
+    """A 50 Hz trial measured as by two Myos (module docstring): :func:`gyro_biased`, then
+    :func:`myo_noise`. ``tr50`` must already be at 50 Hz (:func:`at_50_hz`, or DIODEM loaded at 50 Hz)."""
+    step = float(np.median(np.diff(tr50.t)))
+    if abs(step - 0.02) > 1e-6:
+        raise ValueError(f"{tr50.name}: as_a_myo needs a 50 Hz trial, got a {step * 1e3:.1f} ms step")
+    base = tr50.name.removesuffix(" at 50 Hz")
+    biased = gyro_biased(replace(tr50, name=base))
+    return replace(myo_noise(biased), name=f"{base} as a Myo (50 Hz, bias, noise)")
+
+
 #: The kinds of variant, in the order each recording's rows are printed.
-KINDS = ("swapped", "reversed", "remounted", "bias", "late", "50hz", "from")
+KINDS = ("swapped", "reversed", "remounted", "bias", "late", "50hz", "myo", "from")
 
 
 def variants(trials: list[data.PairTrial], kinds: tuple[str, ...] = KINDS) -> list[data.PairTrial]:
     """Every variant of each trial whose kind is in ``kinds`` (:data:`KINDS`; module docstring).
 
-    ``50hz`` here is OpenAXES resampled; DIODEM's 50 Hz rows are loaded at that rate by :func:`main`.
+    ``50hz`` and ``myo`` here are OpenAXES resampled; DIODEM's 50 Hz rows are loaded at that rate by
+    :func:`main`.
     """
     unknown = set(kinds) - set(KINDS)
     if unknown:
@@ -231,6 +276,7 @@ def variants(trials: list[data.PairTrial], kinds: tuple[str, ...] = KINDS) -> li
             "bias": [gyro_biased],
             "late": [desynchronised],
             "50hz": [at_50_hz] if tr.meta.get("dataset") == "openaxes" else [],
+            "myo": [lambda x: as_a_myo(at_50_hz(x))] if tr.meta.get("dataset") == "openaxes" else [],
             "from": [(lambda x, t0=t0: late_start(x, t0)) for t0 in T0_S if tr.t[-1] - t0 >= MIN_LEFT_S],
         }
         for kind in KINDS:
@@ -249,7 +295,8 @@ def main(argv: list[str] | None = None) -> int:
         choices=KINDS,
         default=list(KINDS),
         help="variants to run (default all): swapped roles, played backwards, IMUs turned on their"
-        " segments, gyro bias, forearm stream late, 50 Hz, started 15 / 30 s late",
+        " segments, gyro bias, forearm stream late, 50 Hz, as a Myo (50 Hz, bias, noise), started"
+        " 15 / 30 s late",
     )
     args = ap.parse_args(argv)
     if not data.available():
@@ -261,10 +308,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.only in (None, "diodem"):
         base += data.load_diodem(rigid=True) + data.load_diodem(rigid=False)
         for rigid in (True, False):
+            at50 = data.load_diodem(rigid, rate_hz=50.0) if {"50hz", "myo"} & set(args.kinds) else []
             if "50hz" in args.kinds:
-                extra += [
-                    replace(tr, name=f"{tr.name} at 50 Hz") for tr in data.load_diodem(rigid, rate_hz=50.0)
-                ]
+                extra += [replace(tr, name=f"{tr.name} at 50 Hz") for tr in at50]
+            if "myo" in args.kinds:
+                extra += [as_a_myo(tr) for tr in at50]
     if args.only in (None, "openaxes"):
         base += data.load_openaxes()
     cols = " | ".join(methods)
