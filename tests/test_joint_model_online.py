@@ -124,12 +124,25 @@ def test_a_later_re_fit_that_fails_its_own_model_holds_the_heading_before_the_fi
     assert not any(r[3] for r in rows[start + len(held) :])  # one span, ended
 
 
-def test_process_online_notes_the_held_heading():
+def test_process_online_notes_the_held_heading(monkeypatch):
+    from armtrack.pipeline import process as process_module
     from armtrack.pipeline.process import online_held_note
 
     note = online_held_note(2.54)
     assert note.startswith("online heading correction: for 2.5 s the heading was held")
     assert "did not explain the motion it was fitted on" in note
+
+    class Held(OnlineElbowOrHingeCorrector):
+        def process(self, *a, **k):
+            out = super().process(*a, **k)
+            self.held_s = 2.54
+            return out
+
+    rec, _ = simulate("drinking", 12.0, seed=0)
+    monkeypatch.setattr(process_module, "OnlineElbowOrHingeCorrector", Held)
+    notes = process_recording(rec, online=True).notes
+    assert note in notes
+    assert note not in process_recording(rec).notes  # offline holds nothing
 
 
 def test_the_live_status_says_the_heading_is_held():
