@@ -161,3 +161,54 @@ def test_an_unconfirmed_refit_keeps_the_axes_in_use(monkeypatch):
     assert np.rad2deg(heading._axes_angle(corr.axes, HingeAxes(s.j_u, s.j_f, 1.0, True, ""))) < 3.0
     err = rel_error_deg(s.q_u, q, s.q_u_true, s.q_f_true)
     assert np.mean(err[s.t > 10]) < 2.0
+
+
+def _sim_pair(motion: str, seconds: float, seed: int):
+    """A simulated arm (accelerometers included): causal 6D orientations, rates, specific forces and
+    the forearm heading correction that makes the relative orientation true, per sample (rad)."""
+    from armtrack.core.quat import qconj, qmult
+    from armtrack.pipeline.process import _orientations
+    from armtrack.sources.simulator import simulate
+
+    rec, truth = simulate(motion, seconds, seed=seed)
+    for sensor in rec.sensors.values():
+        sensor.quat_wxyz = None
+    quats, _ = _orientations(rec, "default", True, "vqf")
+    su, sf = rec.sensors["upper"], rec.sensors["forearm"]
+    q_u, q_f = quats["upper"], quats["forearm"]
+    rel = qmult(qconj(truth.q_world_from_upper_sensor), truth.q_world_from_forearm_sensor)
+    d = qmult(qmult(q_u, rel), qconj(q_f))
+    delta_true = 2 * np.arctan2(d[:, 3], d[:, 0])
+    return rec, (q_u, q_f, su.gyr_rad_s, sf.gyr_rad_s, su.acc_m_s2, sf.acc_m_s2), delta_true
+
+
+@pytest.mark.parametrize("motion", ["reach_forward", "random"])
+def test_the_hinge_filter_starts_from_the_joint_centre_before_its_first_axis_fit(motion):
+    """Before any axis fit is excited (5 s of motion), the joint centre's specific force, seen from
+    both sensors, gives the heading: the filter starts from it, provisionally, and is right."""
+    rec, args, delta_true = _sim_pair(motion, 12.0, seed=0)
+    corr = heading.OnlineHeadingCorrector(rec.dt_s, dof=1)
+    first_fit, start, errs = None, None, []
+    for i, row in enumerate(zip(*args, strict=True)):
+        corr.update(*row)
+        if corr.initialized and start is None:
+            start = i
+            assert corr.started_from_joint_centre and corr.from_joint_centre and corr.provisional
+        if corr.axes is not None and first_fit is None:
+            first_fit = i
+        if corr.from_joint_centre:
+            errs.append(abs(float(heading.hm.wrap(corr.delta_rad - delta_true[i]))))
+    assert start is not None and first_fit is not None and start < first_fit
+    assert np.rad2deg(max(errs)) < 10.0, f"{motion}: {np.rad2deg(max(errs)):.1f} deg"
+
+
+def test_no_joint_centre_start_without_accelerometers_or_with_given_axes():
+    rec, args, _ = _sim_pair("reach_forward", 8.0, seed=2)
+    bare = heading.OnlineHeadingCorrector(rec.dt_s, dof=1)
+    bare.process(*args[:4])
+    assert not bare.started_from_joint_centre
+    given = heading.OnlineHeadingCorrector(
+        rec.dt_s, dof=1, axes=HingeAxes(np.eye(3)[2], np.eye(3)[2], 1.0, True, "")
+    )
+    given.process(*args)
+    assert not given.started_from_joint_centre

@@ -140,7 +140,8 @@ def test_a_hinge_whose_axes_are_never_identified_keeps_its_6d_heading_online():
     identified: information 0.003-0.007 rad/s), and the 2-DoF filter's fits put both axes on the
     hinge's line with the forearm band's x on it, so its heading, the least-flexion guess, was 35 deg
     off; the online default now stays uncorrected, the 6D heading, as `--joint hinge` does. (That
-    heading is right on this rig, whose two IMUs start alike.)"""
+    heading is right on this rig, whose two IMUs start alike.) Since round 19 the hinge filter starts
+    from the joint centre's acceleration, which needs no axes, and its heading is as good."""
     from bench.accuracy import anchors, data, metrics, variants
 
     from armtrack.kinematics.joint_model import OnlineElbowOrHingeCorrector
@@ -151,8 +152,11 @@ def test_a_hinge_whose_axes_are_never_identified_keeps_its_6d_heading_online():
     q_c = corr.process(q_u, q_f, tr.upper.gyr, tr.forearm.gyr, tr.upper.acc, tr.forearm.acc, t=tr.t)
     err = metrics.joint_angle_error_deg(tr.t, q_u, q_c, tr.q_true_upper, tr.q_true_forearm, tr.valid)
     base = metrics.joint_angle_error_deg(tr.t, q_u, q_f, tr.q_true_upper, tr.q_true_forearm, tr.valid)
-    assert not corr.initialized and corr.model_s == {"elbow": 0.0, "hinge": 0.0}
-    assert err == pytest.approx(base, abs=1e-9) and err < 1.5
+    # never the 2-DoF output; since round 19 the hinge filter's joint-centre start corrects it (its
+    # axes still never identified), within 0.02 deg of the 6D heading here (1.20 against 1.18)
+    assert corr.model_s["elbow"] == 0.0 and corr.hinge.axes is None
+    assert corr.started_from_joint_centre and corr.from_joint_centre
+    assert err < 1.5 and abs(err - base) < 0.1
 
 
 @pytest.mark.skipif(not (DATA / "openaxes").is_dir(), reason="../shared/data/openaxes absent")
@@ -210,3 +214,17 @@ def test_an_unconfirmed_first_fit_stays_against_later_fits_that_misfit_the_hinge
     q_u, q_f = anchors.armtrack_online(tr)
     err = metrics.relative_error_deg(tr.t, q_u, q_f, tr.q_true_upper, tr.q_true_forearm, tr.valid)
     assert err < 7.0, f"{tr.name}: online {err:.2f} deg"
+
+
+@pytest.mark.parametrize(("k", "limit"), [(0, 3.2), (2, 1.6)])
+def test_imus_turned_on_their_segments_are_corrected_from_the_joint_centre_before_the_axes(rigid, k, limit):
+    """DIODEM rigid s2-s3 / s4-s5 with the IMUs turned on their segments (`variants.remounted`): the
+    6D headings start 137-140 deg apart, and the online hinge filter stayed uncorrected until its
+    first excited axis fit (5 s of motion): 3.89 / 2.42 deg. The joint centre's acceleration gives
+    the heading before that: 2.69 / 1.15."""
+    from bench.accuracy import anchors, metrics, variants
+
+    tr = variants.remounted(rigid[k])
+    q_u, q_f = anchors.armtrack_online(tr)
+    err = metrics.relative_error_deg(tr.t, q_u, q_f, tr.q_true_upper, tr.q_true_forearm, tr.valid)
+    assert err < limit, f"{tr.name}: online {err:.2f} deg"

@@ -53,8 +53,15 @@ hinge's world axes 9.6-9.7 deg apart against the first's 1.8: 8.54 -> 6.45 deg).
 A wrong early lock (poor first axes, an axis near vertical where the heading is unobservable) is so
 replaced within one schedule step. The re-solves cost O(history) at those instants only (the
 history is capped at the window once the schedule is done); every other sample is O(1). Before the
-first excited fit the output is uncorrected. During rests the constraint brings nothing new, so ``delta``
-follows the drift model (its rate is held).
+first excited fit the correction may start from the joint centre alone
+(:meth:`OnlineHeadingCorrector._joint_centre_start`, accelerometers needed): the joint centre's specific
+force seen from both sensors must agree in the world, which needs no axis, and where the motion
+accelerates the elbow enough to make that heading unique it is used, provisionally, until the first
+excited fit re-solves (DIODEM rigid s2-s3 with its IMUs turned on their segments: 140 deg off
+uncorrected until 6.3 s, now right from 5.8 s; the simulator's reaching motions 2-4 s before the first
+fit, within 0.2-3.5 deg). Otherwise the output is uncorrected until that fit. During rests the
+constraint brings nothing new, so ``delta`` follows the drift model (its rate a rest's,
+:func:`armtrack.kinematics.heading_model.rest_transition`).
 """
 
 from __future__ import annotations
@@ -78,6 +85,7 @@ from armtrack.kinematics.axis import (
     estimate_elbow_axes,
     estimate_hinge_axes,
     horizontal_sign_undecided,
+    moving_mask,
 )
 from armtrack.kinematics.joint_centre import estimate_joint_centre, joint_centre_acceleration
 from armtrack.kinematics.online_stage import OnlineStage, check_sample
@@ -129,6 +137,12 @@ ONLINE_RESTART_STD_RAD = np.deg2rad(2.0)
 #: hinge (:data:`ONLINE_HINGE_MISFIT_RAD`), and the rules that prefer the axes in use to a re-fit
 #: apply only to confirmed ones.
 ONLINE_AXIS_CONSISTENCY_RAD = 2 * hm.AXIS_NOISE_RAD
+
+#: Before the first excited axis fit, every this many seconds of motion the filter tries to start from
+#: the joint centre alone (:meth:`OnlineHeadingCorrector._joint_centre_start`): the schedule's spacing.
+JC_START_EVERY_S = 0.5
+#: ... on at most this many seconds of the latest samples (the grid start's memory).
+JC_START_WINDOW_S = ONLINE_GRID_MEMORY_S
 
 #: Once started (1 DoF), a re-fit whose median angle between the corrected world directions of its two
 #: axes exceeds this (rad) is compared with the axes in use on the same data (the closer pair is kept):
@@ -190,6 +204,14 @@ def hinge_misfit_rad(q_world_from_upper: FloatArray, hc: HeadingCorrection) -> f
     a_u = qrotate(q_world_from_upper, j_u)
     a_f = qrotate(hc.q_world_from_forearm, j_f)
     return float(np.median(np.arccos(np.clip(np.sum(a_u * a_f, axis=1), -1.0, 1.0))))
+
+
+def _cross_dot(b_u: FloatArray, b_f: FloatArray) -> tuple[float, float]:
+    """``(sum of z of b_f x b_u, sum of b_f . b_u)`` over the horizontal parts of ``(N, 3)`` world
+    vectors: ``arctan2`` of them is the heading turning ``b_f`` onto ``b_u`` in least squares."""
+    cross = float(np.sum(b_f[:, 0] * b_u[:, 1] - b_f[:, 1] * b_u[:, 0]))
+    dot = float(np.sum(b_f[:, 0] * b_u[:, 0] + b_f[:, 1] * b_u[:, 1]))
+    return cross, dot
 
 
 def _axes_angle(a: Axes, b: Axes) -> float:
@@ -438,6 +460,9 @@ class OnlineHeadingCorrector(OnlineStage):
         #: whether two successive axis fits have agreed (always, with given axes); before, the
         #: correction runs on the newest fit (provisional)
         self.axes_confirmed = self._given_axes is not None
+        #: whether the correction started from the joint centre's acceleration, before any axis fit
+        self.started_from_joint_centre = False
+        self._jc_due_s = JC_START_EVERY_S
         self._rest = hm.RestTracker()
         self._axes_watch = hm.AxesMoveWatch()
 
@@ -448,8 +473,14 @@ class OnlineHeadingCorrector(OnlineStage):
 
     @property
     def provisional(self) -> bool:
-        """Whether the output is corrected with axes no second fit has confirmed yet."""
+        """Whether the output is corrected with axes no second fit has confirmed yet (or, from the
+        joint centre, with none yet: :attr:`from_joint_centre`)."""
         return self.initialized and not self.axes_confirmed
+
+    @property
+    def from_joint_centre(self) -> bool:
+        """Whether the heading in use is the joint centre's alone (no axis fit excited yet)."""
+        return self.initialized and self.started_from_joint_centre and self.axes is None
 
     # -- causal re-solve over the history: axes (if not given), global heading start, refined axes
     def _collect(self, q_u, q_f, gyr_u, gyr_f, acc_u, acc_f, dt: float) -> None:
@@ -459,6 +490,15 @@ class OnlineHeadingCorrector(OnlineStage):
         self._hist.append((self._t, np.array(q_u, float), np.array(q_f, float), gu, gf, acc))
         if max(np.linalg.norm(gu), np.linalg.norm(gf)) > MOVING_RATE_RAD_S:
             self._moving += 1
+        if (
+            USE_JOINT_ACCELERATION
+            and self._given_axes is None
+            and self.axes is None
+            and self._due_s > self._moving * self.dt_s >= self._jc_due_s  # no re-solve due now
+            and np.isfinite(acc).all()
+        ):
+            self._jc_due_s += JC_START_EVERY_S
+            self._joint_centre_start()
         if self._moving * self.dt_s >= self._due_s:
             self._next_axis += 1
             self._due_s = hm.refit_due_s(ONLINE_AXIS_SCHEDULE_S, ONLINE_REPEAT_S, self._next_axis)
@@ -466,6 +506,52 @@ class OnlineHeadingCorrector(OnlineStage):
             if self._next_axis == len(ONLINE_AXIS_SCHEDULE_S):
                 # schedule done: from now on the re-solves see the last ONLINE_WINDOW_S only
                 self._hist = deque(self._hist, maxlen=max(10, round(ONLINE_WINDOW_S / self.dt_s)))
+
+    def _joint_centre_start(self) -> None:
+        """Before any axis fit: the heading from the joint centre alone, if the motion determines it.
+
+        The joint centre is one point of both segments, so its specific force seen from either sensor
+        (``a + Gamma(r)``, positions from the heading-free fit :func:`estimate_joint_centre`) must agree
+        in the world once the forearm's heading is right; only the horizontal part depends on it, and
+        no axis is needed. On the last :data:`JC_START_WINDOW_S` of samples: a grid over the heading of
+        Huber-capped costs at :data:`armtrack.kinematics.heading_model.JOINT_ACC_NOISE_M_S2`, its
+        variance inflated for :data:`armtrack.kinematics.heading_model.CORRELATION_TIME_S` as the
+        constraint's; the heading is taken (provisionally, until the first excited axis fit re-solves)
+        when its minimum is unique by :data:`ONLINE_INIT_GAP` against every heading over 30 deg away,
+        the grid start's rule. Re-run every :data:`JC_START_EVERY_S` of motion until that fit.
+        """
+        hist = list(self._hist)[-max(10, round(JC_START_WINDOW_S / self.dt_s)) :]
+        q_u = np.array([h[1] for h in hist])
+        q_f = np.array([h[2] for h in hist])
+        g_u = np.array([h[3] for h in hist])
+        g_f = np.array([h[4] for h in hist])
+        acc = np.array([h[5] for h in hist])
+        if not np.isfinite(acc).all():
+            return
+        moving = moving_mask(g_u, g_f)
+        if moving.sum() < 10:
+            return
+        jc = estimate_joint_centre(acc[:, :3], g_u, acc[:, 3:], g_f, self.dt_s)
+        if not np.isfinite(jc.residual_rms_m_s2):
+            return
+        b_u = qrotate(q_u, joint_centre_acceleration(acc[:, :3], g_u, jc.r_upper, self.dt_s, causal=True))
+        b_f = qrotate(q_f, joint_centre_acceleration(acc[:, 3:], g_f, jc.r_forearm, self.dt_s, causal=True))
+        b_u, b_f = b_u[moving], b_f[moving]
+        var = hm.JOINT_ACC_NOISE_M_S2**2 * max(hm.CORRELATION_TIME_S / self.dt_s, 1.0)
+        ex = b_u[:, 0:1] - (self._cg * b_f[:, 0:1] - self._sg * b_f[:, 1:2])
+        ey = b_u[:, 1:2] - (self._sg * b_f[:, 0:1] + self._cg * b_f[:, 1:2])
+        cost = np.minimum((ex * ex + ey * ey) / var, hm.HUBER_K**2 * 4).sum(axis=0)
+        best = int(np.argmin(cost))
+        if not float(np.min(cost[self._far[best]]) - cost[best]) > ONLINE_INIT_GAP:
+            return
+        # refine within the best bin: the heading that best aligns the two horizontal forces there
+        near = np.abs(hm.wrap(self._grid[best] - np.arctan2(*_cross_dot(b_u, b_f)))) < np.pi / GRID_BINS * 4
+        delta = float(np.arctan2(*_cross_dot(b_u, b_f))) if near else float(self._grid[best])
+        self.delta_rad = delta + 2 * np.pi * round((self.delta_rad - delta) / (2 * np.pi))
+        self._rate = 0.0
+        self._P = (float(np.deg2rad(4.0)) ** 2, 0.0, hm.INITIAL_RATE_STD_RAD_S**2)
+        self.initialized = True
+        self.started_from_joint_centre = True
 
     def _resolve(self) -> None:
         """Run the offline correction on everything seen so far (causal: past samples only).

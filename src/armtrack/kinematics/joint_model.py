@@ -480,6 +480,9 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
         self.unidentified_s = 0.0
         self.unidentified_message = ""
         self.held_s = 0.0
+        #: whether the output's correction started from the joint centre alone (the hinge filter's,
+        #: before any axis fit)
+        self.started_from_joint_centre = False
         self.switches: list[tuple[float, str]] = []
         self._moves_in_use: list[tuple[str, int]] = []  # (model, index in its filter's axes_moves)
         self._choice: str | None = None  # the residual comparison's latest verdict (None: none yet)
@@ -589,6 +592,8 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
                 self.unidentified_message = self.elbow.axes.message if self.elbow.axes is not None else ""
             self._moves_in_use.extend((model, i) for i in range(self._moves_seen[model], len(f.axes_moves)))
         self._moves_seen = {"elbow": len(self.elbow.axes_moves), "hinge": len(self.hinge.axes_moves)}
+        if self.initialized and self._clock.started_at_s is None:
+            self.started_from_joint_centre = self.from_joint_centre
         self._clock.mark(self.initialized)
         return turn_heading(q_f, self.delta_rad)
 
@@ -597,6 +602,12 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
         """Whether the output's heading is held where it was, because a later 2-DoF re-fit failed its own
         noise model before the first comparison (class docstring)."""
         return self.model == "elbow" and self._held is not None
+
+    @property
+    def from_joint_centre(self) -> bool:
+        """Whether the output is the hinge filter's heading from the joint centre alone, before any
+        axis fit (:attr:`armtrack.kinematics.heading.OnlineHeadingCorrector.from_joint_centre`)."""
+        return self.model == "hinge" and self.hinge.from_joint_centre
 
     @property
     def provisional(self) -> bool:

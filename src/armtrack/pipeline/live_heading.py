@@ -119,6 +119,11 @@ class BackgroundHeadingCorrector:
                 " elbow); until then the heading rests on the guess that bends the elbow least and can be far"
                 " off"
             )
+        if getattr(self.corrector, "from_joint_centre", False):
+            return (
+                "elbow heading: corrected provisionally from the joint centre's acceleration (the"
+                " elbow's axes are not fitted yet: keep moving)"
+            )
         if getattr(self.corrector, "provisional", False):
             return (
                 "elbow heading: corrected provisionally from the elbow's constraint (the first fit of its"

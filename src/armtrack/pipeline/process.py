@@ -219,7 +219,14 @@ def _correct_heading(
             corr = OnlineHeadingCorrector(rec.dt_s, dof=1)
         q_corr = corr.process(*args, t=rec.t)
         span_s = float(rec.t[-1] - rec.t[0])
-        notes.append(_online_start_note(corr.started_at_s, span_s, start_heading=joint == "elbow"))
+        notes.append(
+            _online_start_note(
+                corr.started_at_s,
+                span_s,
+                start_heading=joint == "elbow",
+                from_joint_centre=corr.started_from_joint_centre,
+            )
+        )
         notes.extend(axes_moved_note(t_s, deg) for t_s, deg in corr.axes_moves)
         if isinstance(corr, OnlineElbowOrHingeCorrector) and corr.unidentified_s > 0:
             notes.append(
@@ -329,10 +336,13 @@ def moving_start_note(t: FloatArray, rests: dict[str, FloatArray]) -> str | None
     )
 
 
-def _online_start_note(started_at_s: float | None, span_s: float, start_heading: bool = False) -> str:
+def _online_start_note(
+    started_at_s: float | None, span_s: float, start_heading: bool = False, from_joint_centre: bool = False
+) -> str:
     """What the user should know about the causal heading correction's start. ``start_heading``: the
     rows before it carry the elbow model's least-flexion start heading
-    (:class:`armtrack.kinematics.elbow_range.LeastFlexionHeading`), else the forearm's own 6D heading."""
+    (:class:`armtrack.kinematics.elbow_range.LeastFlexionHeading`), else the forearm's own 6D heading.
+    ``from_joint_centre``: it started from the joint centre's acceleration, before any axis fit."""
     before = (
         "only the start heading that bends the elbow least (bands' x along the limb assumed), no correction"
         if start_heading
@@ -343,9 +353,14 @@ def _online_start_note(started_at_s: float | None, span_s: float, start_heading:
             f"online heading correction: never started in {span_s:.1f} s (the motion did not determine"
             f" the joint's axes): the rows carry {before}"
         )
+    how = (
+        "from the joint centre's acceleration, before the first fit of the joint's axes"
+        if from_joint_centre
+        else "with the first fit of the joint's axes to the motion"
+    )
     return (
-        f"online heading correction: started {started_at_s:.1f} s after the first sample, with the"
-        f" first fit of the joint's axes to the motion; the rows before carry {before}"
+        f"online heading correction: started {started_at_s:.1f} s after the first sample, {how}; the"
+        f" rows before carry {before}"
     )
 
 
