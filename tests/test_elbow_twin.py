@@ -13,6 +13,7 @@ from armtrack.kinematics.elbow2dof import OnlineElbowHeadingCorrector, correct_h
 from armtrack.kinematics.elbow_twin import TwinCosts, hypothesis_costs
 from armtrack.pipeline.process import _orientations, process_recording
 from armtrack.sources.simulator import simulate
+from sim_pair import sim_pair
 
 
 def _unit(v):
@@ -151,16 +152,9 @@ def test_online_a_refit_without_a_verdict_stays_on_the_running_side(seed):
     joint-centre test cannot tell (ratio below ACC_REVERSAL_RATIO), keep the running side; and the
     gyroscope costs no longer outvote the accelerations. Before: 63-95 deg of relative-orientation
     error over these recordings (the twin for 20-45 s of each); now 4-7."""
-    rec, truth = simulate("report_planar", 60.0, seed=seed)
-    for sensor in rec.sensors.values():
-        sensor.quat_wxyz = None
-    quats, _ = _orientations(rec, "default", True, "vqf")
-    su, sf = rec.sensors["upper"], rec.sensors["forearm"]
-    q_u, q_f = quats["upper"], quats["forearm"]
-    q_true_rel = qmult(qconj(truth.q_world_from_upper_sensor), truth.q_world_from_forearm_sensor)
-    q_c = OnlineElbowHeadingCorrector(rec.dt_s).process(
-        q_u, q_f, su.gyr_rad_s, sf.gyr_rad_s, su.acc_m_s2, sf.acc_m_s2, t=rec.t
-    )
+    sp = sim_pair("report_planar", 60.0, seed)
+    q_u, q_true_rel = sp.args[0], sp.q_true_rel
+    q_c = OnlineElbowHeadingCorrector(sp.rec.dt_s).process(*sp.args, t=sp.rec.t)
     e = qmult(qconj(q_true_rel), qmult(qconj(q_u), q_c))
     assert np.degrees(np.mean(2 * np.arccos(np.clip(np.abs(e[:, 0]), 0, 1)))) < 10.0
 

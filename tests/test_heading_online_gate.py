@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from armtrack.core.quat import qrotate, quat_from_axis_angle
 from armtrack.kinematics import heading
 from armtrack.kinematics.axis import HingeAxes
+from sim_pair import sim_pair
 from test_heading_synth import make, rel_error_deg
 
 ARGS = ("q_u", "q_f", "gyr_u", "gyr_f")
@@ -163,30 +164,12 @@ def test_an_unconfirmed_refit_keeps_the_axes_in_use(monkeypatch):
     assert np.mean(err[s.t > 10]) < 2.0
 
 
-def _sim_pair(motion: str, seconds: float, seed: int):
-    """A simulated arm (accelerometers included): causal 6D orientations, rates, specific forces and
-    the forearm heading correction that makes the relative orientation true, per sample (rad)."""
-    from armtrack.core.quat import qconj, qmult
-    from armtrack.pipeline.process import _orientations
-    from armtrack.sources.simulator import simulate
-
-    rec, truth = simulate(motion, seconds, seed=seed)
-    for sensor in rec.sensors.values():
-        sensor.quat_wxyz = None
-    quats, _ = _orientations(rec, "default", True, "vqf")
-    su, sf = rec.sensors["upper"], rec.sensors["forearm"]
-    q_u, q_f = quats["upper"], quats["forearm"]
-    rel = qmult(qconj(truth.q_world_from_upper_sensor), truth.q_world_from_forearm_sensor)
-    d = qmult(qmult(q_u, rel), qconj(q_f))
-    delta_true = 2 * np.arctan2(d[:, 3], d[:, 0])
-    return rec, (q_u, q_f, su.gyr_rad_s, sf.gyr_rad_s, su.acc_m_s2, sf.acc_m_s2), delta_true
-
-
 @pytest.mark.parametrize("motion", ["reach_forward", "random"])
 def test_the_hinge_filter_starts_from_the_joint_centre_before_its_first_axis_fit(motion):
     """Before any axis fit is excited (5 s of motion), the joint centre's specific force, seen from
     both sensors, gives the heading: the filter starts from it, provisionally, and is right."""
-    rec, args, delta_true = _sim_pair(motion, 12.0, seed=0)
+    sp = sim_pair(motion, 12.0, seed=0)
+    rec, args, delta_true = sp.rec, sp.args, sp.delta_true
     corr = heading.OnlineHeadingCorrector(rec.dt_s, dof=1)
     first_fit, start, errs = None, None, []
     for i, row in enumerate(zip(*args, strict=True)):
@@ -203,7 +186,8 @@ def test_the_hinge_filter_starts_from_the_joint_centre_before_its_first_axis_fit
 
 
 def test_no_joint_centre_start_without_accelerometers_or_with_given_axes():
-    rec, args, _ = _sim_pair("reach_forward", 8.0, seed=2)
+    sp = sim_pair("reach_forward", 8.0, seed=2)
+    rec, args = sp.rec, sp.args
     bare = heading.OnlineHeadingCorrector(rec.dt_s, dof=1)
     bare.process(*args[:4])
     assert not bare.started_from_joint_centre
