@@ -507,6 +507,14 @@ class OnlineHeadingCorrector(OnlineStage):
                 # schedule done: from now on the re-solves see the last ONLINE_WINDOW_S only
                 self._hist = deque(self._hist, maxlen=max(10, round(ONLINE_WINDOW_S / self.dt_s)))
 
+    def _history_arrays(self, last: int | None = None) -> tuple[FloatArray, ...]:
+        """The history (the last ``last`` samples, or all) as arrays: ``t`` (N,), ``q_u``, ``q_f``
+        (N, 4), ``g_u``, ``g_f`` (N, 3), ``acc`` (N, 6; NaN where a sample had none)."""
+        hist = list(self._hist)
+        if last is not None:
+            hist = hist[-max(10, last) :]
+        return tuple(np.array([h[k] for h in hist]) for k in range(6))
+
     def _joint_centre_start(self) -> None:
         """Before any axis fit: the heading from the joint centre alone, if the motion determines it.
 
@@ -520,12 +528,7 @@ class OnlineHeadingCorrector(OnlineStage):
         when its minimum is unique by :data:`ONLINE_INIT_GAP` against every heading over 30 deg away,
         the grid start's rule. Re-run every :data:`JC_START_EVERY_S` of motion until that fit.
         """
-        hist = list(self._hist)[-max(10, round(JC_START_WINDOW_S / self.dt_s)) :]
-        q_u = np.array([h[1] for h in hist])
-        q_f = np.array([h[2] for h in hist])
-        g_u = np.array([h[3] for h in hist])
-        g_f = np.array([h[4] for h in hist])
-        acc = np.array([h[5] for h in hist])
+        _, q_u, q_f, g_u, g_f, acc = self._history_arrays(round(JC_START_WINDOW_S / self.dt_s))
         if not np.isfinite(acc).all():
             return
         moving = moving_mask(g_u, g_f)
@@ -544,9 +547,11 @@ class OnlineHeadingCorrector(OnlineStage):
         best = int(np.argmin(cost))
         if not float(np.min(cost[self._far[best]]) - cost[best]) > ONLINE_INIT_GAP:
             return
-        # refine within the best bin: the heading that best aligns the two horizontal forces there
-        near = np.abs(hm.wrap(self._grid[best] - np.arctan2(*_cross_dot(b_u, b_f)))) < np.pi / GRID_BINS * 4
-        delta = float(np.arctan2(*_cross_dot(b_u, b_f))) if near else float(self._grid[best])
+        # the least-squares heading where it lies near the grid's best (within 2 bins; the grid's
+        # Huber cap can move the minimum off it where a few samples are outliers)
+        ls = float(np.arctan2(*_cross_dot(b_u, b_f)))
+        near = abs(float(hm.wrap(self._grid[best] - ls))) < 2 * (2 * np.pi / GRID_BINS)
+        delta = ls if near else float(self._grid[best])
         self.delta_rad = delta + 2 * np.pi * round((self.delta_rad - delta) / (2 * np.pi))
         self._rate = 0.0
         self._P = (float(np.deg2rad(4.0)) ** 2, 0.0, hm.INITIAL_RATE_STD_RAD_S**2)
@@ -561,14 +566,9 @@ class OnlineHeadingCorrector(OnlineStage):
         at the smoother's last value (at the end of the data the smoother is a filter) with the drift
         rate of its last :data:`ONLINE_RATE_WINDOW_S`. Skipped while the axes are not excited.
         """
-        t = np.array([h[0] for h in self._hist])
+        t, q_u, q_f, g_u, g_f, acc = self._history_arrays()
         if len(t) < 10:
             return
-        q_u = np.array([h[1] for h in self._hist])
-        q_f = np.array([h[2] for h in self._hist])
-        g_u = np.array([h[3] for h in self._hist])
-        g_f = np.array([h[4] for h in self._hist])
-        acc = np.array([h[5] for h in self._hist])
         a_u, a_f = (acc[:, :3], acc[:, 3:]) if np.isfinite(acc).all() else (None, None)
         axes = self._given_axes
         # whether the axes in use were confirmed before this re-solve (the keep-the-axes rules below)
