@@ -42,7 +42,7 @@ from armtrack.core.arrays import check_series as _check_rates
 from armtrack.core.arrays import row_norm
 from armtrack.core.quat import qrotate
 from armtrack.kinematics.elbow_range import hinge_across_bands, range_verdict
-from armtrack.kinematics.joint_centre import estimate_joint_centre, joint_centre_acceleration
+from armtrack.kinematics.joint_centre import estimate_joint_centre, world_joint_forces
 
 FloatArray = NDArray[np.float64]
 
@@ -313,8 +313,7 @@ def horizontal_sign_evidence(
         # prior alone already puts both positions at one physical point of the axis line
         jc = estimate_joint_centre(acc_upper_m_s2, g_u, acc_forearm_m_s2, g_f, dt_s)
         if jc.message == "ok":  # else too little rotation: no acceleration evidence
-            c_u = qrotate(q_u, joint_centre_acceleration(acc_upper_m_s2, g_u, jc.r_upper, dt_s))
-            c_f = qrotate(q_f, joint_centre_acceleration(acc_forearm_m_s2, g_f, jc.r_forearm, dt_s))
+            c_u, c_f = world_joint_forces(q_u, q_f, acc_upper_m_s2, g_u, acc_forearm_m_s2, g_f, jc, dt_s)
     scores: list[tuple[float, float]] = []
     for s in (1.0, -1.0):
         d = np.arctan2(a_u[:, 1], a_u[:, 0]) - np.arctan2(s * a_f[:, 1], s * a_f[:, 0])

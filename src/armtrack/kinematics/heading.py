@@ -87,7 +87,7 @@ from armtrack.kinematics.axis import (
     horizontal_sign_undecided,
     moving_mask,
 )
-from armtrack.kinematics.joint_centre import estimate_joint_centre, joint_centre_acceleration
+from armtrack.kinematics.joint_centre import estimate_joint_centre, world_joint_forces
 from armtrack.kinematics.online_stage import OnlineStage, check_sample
 
 FloatArray = NDArray[np.float64]
@@ -235,9 +235,8 @@ def _joint_acc_rows(dof, t, q_u, q_f, gyr_u, gyr_f, acc_u, acc_f, dt, j_u, j_f, 
     acc_f = _check("acc_forearm", acc_f, n, 3)
     jc = estimate_joint_centre(acc_u, gyr_u, acc_f, gyr_f, dt, j_u, j_f)
     scale = hm.AXIS_NOISE_RAD / hm.JOINT_ACC_NOISE_M_S2
-    b_u = qrotate(q_u, joint_centre_acceleration(acc_u, gyr_u, jc.r_upper, dt, causal=causal)) * scale
-    b_f = qrotate(q_f, joint_centre_acceleration(acc_f, gyr_f, jc.r_forearm, dt, causal=causal)) * scale
-    return b_u, b_f
+    b_u, b_f = world_joint_forces(q_u, q_f, acc_u, gyr_u, acc_f, gyr_f, jc, dt, causal=causal)
+    return b_u * scale, b_f * scale
 
 
 def _viterbi_init(dof, a_u, a_f, c_axes, n_win, win_idx, var_meas, win_s) -> FloatArray:
@@ -537,8 +536,7 @@ class OnlineHeadingCorrector(OnlineStage):
         jc = estimate_joint_centre(acc[:, :3], g_u, acc[:, 3:], g_f, self.dt_s)
         if not np.isfinite(jc.residual_rms_m_s2):
             return
-        b_u = qrotate(q_u, joint_centre_acceleration(acc[:, :3], g_u, jc.r_upper, self.dt_s, causal=True))
-        b_f = qrotate(q_f, joint_centre_acceleration(acc[:, 3:], g_f, jc.r_forearm, self.dt_s, causal=True))
+        b_u, b_f = world_joint_forces(q_u, q_f, acc[:, :3], g_u, acc[:, 3:], g_f, jc, self.dt_s, causal=True)
         b_u, b_f = b_u[moving], b_f[moving]
         var = hm.JOINT_ACC_NOISE_M_S2**2 * max(hm.CORRELATION_TIME_S / self.dt_s, 1.0)
         ex = b_u[:, 0:1] - (self._cg * b_f[:, 0:1] - self._sg * b_f[:, 1:2])

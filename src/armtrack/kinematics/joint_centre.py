@@ -35,6 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from armtrack.core.arrays import check_series as _check
+from armtrack.core.quat import qrotate
 
 FloatArray = NDArray[np.float64]
 
@@ -209,6 +210,31 @@ def joint_centre_acceleration(
     if r.shape != (3,) or not np.isfinite(r).all():
         raise ValueError(f"r_m must be a finite 3-vector (m), got {r!r}")
     return point_specific_force(a, w, angular_acceleration(w, dt_s, causal=causal), r)
+
+
+def world_joint_forces(
+    q_world_from_upper: ArrayLike,
+    q_world_from_forearm: ArrayLike,
+    acc_upper_m_s2: ArrayLike,
+    gyr_upper_rad_s: ArrayLike,
+    acc_forearm_m_s2: ArrayLike,
+    gyr_forearm_rad_s: ArrayLike,
+    jc: JointCentre,
+    dt_s: float,
+    causal: bool = False,
+) -> tuple[FloatArray, FloatArray]:
+    """The joint centre's specific force (m/s^2) seen from each sensor, turned into the world by its
+    ``q_world_from_*`` (N, 4): ``(b_upper, b_forearm)``, each ``(N, 3)``. With the two orientations on
+    one heading the two agree (the joint centre is one point of both segments)."""
+    b_u = qrotate(
+        q_world_from_upper,
+        joint_centre_acceleration(acc_upper_m_s2, gyr_upper_rad_s, jc.r_upper, dt_s, causal),
+    )
+    b_f = qrotate(
+        q_world_from_forearm,
+        joint_centre_acceleration(acc_forearm_m_s2, gyr_forearm_rad_s, jc.r_forearm, dt_s, causal),
+    )
+    return b_u, b_f
 
 
 def point_specific_force(acc: FloatArray, w: FloatArray, w_dot: FloatArray, r: FloatArray) -> FloatArray:
