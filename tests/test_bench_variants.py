@@ -188,6 +188,7 @@ def test_the_variants_of_a_trial_by_kind_in_the_printed_order():
         "pair remounted",
         "pair gyro bias",
         "pair forearm 20 ms late",
+        "pair with a 30 s rest",
         "pair from 15 s",
         "pair from 30 s",
     ]
@@ -202,3 +203,31 @@ def test_the_variants_of_a_trial_by_kind_in_the_printed_order():
     assert variants.variants([tr], ("myo",)) == []  # DIODEM's are loaded at 50 Hz by main()
     with pytest.raises(ValueError, match="unknown variant kinds"):
         variants.variants([tr], ("sideways",))
+
+
+def test_a_rest_inserts_still_samples_and_keeps_every_recorded_one():
+    tr = _trial("relative", "pair", n=3000)  # 30 s at 100 Hz
+    rate = np.linalg.norm(tr.upper.gyr, axis=1) + np.linalg.norm(tr.forearm.gyr, axis=1)
+    tr.upper.gyr[1600:1650] *= 0.01  # the least moving half second of the middle third
+    tr.forearm.gyr[1600:1650] *= 0.01
+    assert rate[1600:1650].mean() > 0.5
+    v = variants.with_rest(tr, rest_s=10.0)
+    m, k = 1000, 1625
+    assert v.name == "pair with a 10 s rest" and len(v.t) == len(tr.t) + m
+    assert np.allclose(np.diff(v.t), 0.01) and v.meta["rest_from_s"] == f"{tr.t[k]:.2f}"
+    keep = np.r_[0:k, k + m : len(v.t)]  # every recorded sample, in order, unaltered
+    for a, b in ((v.upper, tr.upper), (v.forearm, tr.forearm)):
+        assert np.array_equal(a.acc[keep], b.acc) and np.array_equal(a.gyr[keep], b.gyr)
+    assert np.array_equal(v.q_true_upper[keep], tr.q_true_upper)
+    rest = slice(k, k + m)
+    assert np.all(v.q_true_forearm[rest] == tr.q_true_forearm[k]) and v.valid[rest].all()
+    q_u, _ = variants.anchors.offline_pair(tr)
+    up = qrotate(q_u[k] * np.array([1.0, -1.0, -1.0, -1.0]), np.array([0.0, 0.0, 1.0]))
+    acc = v.upper.acc[rest]
+    g = np.median(np.linalg.norm(tr.upper.acc, axis=1))
+    assert np.allclose(acc.mean(axis=0), up * g, atol=3e-3)  # gravity at VQF's inclination there
+    assert 0.02 < acc.std(axis=0).mean() < 0.06  # the Myo's 4 mg white noise
+    assert np.abs(v.upper.gyr[rest]).max() < np.deg2rad(0.5)  # still: 0.06 deg/s noise only
+    again = variants.with_rest(tr, rest_s=10.0)
+    other = variants.with_rest(replace(tr, name="other"), rest_s=10.0)
+    assert np.array_equal(again.upper.acc, v.upper.acc) and not np.array_equal(other.upper.acc, v.upper.acc)

@@ -34,7 +34,12 @@ recordings that no parameter was chosen on (diagnosis only, nothing in armtrack 
   each IMU's gyroscope bias (as *gyro bias*), white noise (0.06 deg/s gyroscope, 4 mg accelerometer,
   per axis) and the Myo's int16 quantisation (1/16 deg/s, 1/2048 g) on top of the recording's own
   sensors: the conditions a Myo user's recordings have together, which the single-condition
-  variants test apart.
+  variants test apart;
+* **a 30 s rest**: both segments held still for 30 s from the least moving instant of the
+  recording's middle third (the recordings here never rest: DIODEM moves at >= 65 deg/s throughout),
+  each IMU reading gravity at the inclination offline VQF gives it there plus a Myo's white noise,
+  the truth held: a user pausing mid-session, which the heading filters' rest handling and drift
+  model must carry (the relative heading must neither drift nor jump across the pause).
 
 For each variant: the best anchor (VQF, VQF + 1D corr., RING when installed), armtrack offline and
 online (the hinge path, ``dof=1``, as in ``bench.accuracy``), and whether the issue's targets hold
@@ -254,8 +259,59 @@ def as_a_myo(tr50: data.PairTrial) -> data.PairTrial:
     return replace(myo_noise(biased), name=f"{base} as a Myo (50 Hz, bias, noise)")
 
 
+REST_S = 30.0
+
+
+def with_rest(tr: data.PairTrial, rest_s: float = REST_S, seed: int | None = None) -> data.PairTrial:
+    """``tr`` with both segments still for ``rest_s`` seconds in the middle (module docstring).
+
+    The rest starts at the centre of the 0.5 s window of least summed gyroscope rate in the middle
+    third. Each IMU reads ``R^T (0, 0, |a|)``, its inclination from offline VQF at that sample and
+    ``|a|`` the median accelerometer norm of that IMU over the recording (these IMUs' scale), plus
+    the simulator's Myo white noise (gyroscope 0.06 deg/s, accelerometer 4 mg per axis); the
+    truth and its validity hold their values of that sample. The motion resumes where it stopped.
+    ``seed`` defaults to one drawn from the recording's name.
+    """
+    if seed is None:
+        seed = zlib.crc32(f"rest {tr.name}".encode())
+    rng = np.random.default_rng(seed)
+    n, step = len(tr.t), tr.dt
+    w = max(2, round(0.5 / step))
+    rate = np.linalg.norm(tr.upper.gyr, axis=1) + np.linalg.norm(tr.forearm.gyr, axis=1)
+    smooth = np.convolve(rate, np.ones(w) / w, "valid")
+    lo, hi = n // 3, 2 * n // 3
+    k = lo + int(np.argmin(smooth[lo:hi])) + w // 2
+    m = round(rest_s / step)
+    model = SensorModel()
+    q_u, q_f = anchors.offline_pair(tr)
+
+    def rested(imu: data.Imu, q: np.ndarray) -> data.Imu:
+        up = Rotation.from_quat(np.roll(q[k], -1)).inv().apply([0.0, 0.0, 1.0])
+        g = float(np.median(np.linalg.norm(imu.acc, axis=1)))
+        acc = up * g + rng.standard_normal((m, 3)) * model.acc_noise_g * GRAVITY_M_S2
+        gyr = rng.standard_normal((m, 3)) * np.deg2rad(model.gyr_noise_deg_s)
+        return data.Imu(
+            np.concatenate([imu.acc[:k], acc, imu.acc[k:]]), np.concatenate([imu.gyr[:k], gyr, imu.gyr[k:]])
+        )
+
+    def held(x: np.ndarray) -> np.ndarray:
+        return np.concatenate([x[:k], np.repeat(x[k : k + 1], m, axis=0), x[k:]])
+
+    return replace(
+        tr,
+        name=f"{tr.name} with a {rest_s:.0f} s rest",
+        t=np.concatenate([tr.t[:k], tr.t[k] + step * np.arange(m), tr.t[k:] + step * m]),
+        upper=rested(tr.upper, q_u),
+        forearm=rested(tr.forearm, q_f),
+        q_true_upper=held(tr.q_true_upper),
+        q_true_forearm=held(tr.q_true_forearm),
+        valid=held(tr.valid),
+        meta={**tr.meta, "rest_from_s": f"{tr.t[k]:.2f}"},
+    )
+
+
 #: The kinds of variant, in the order each recording's rows are printed.
-KINDS = ("swapped", "reversed", "remounted", "bias", "late", "50hz", "myo", "from")
+KINDS = ("swapped", "reversed", "remounted", "bias", "late", "50hz", "myo", "rest", "from")
 
 
 def variants(trials: list[data.PairTrial], kinds: tuple[str, ...] = KINDS) -> list[data.PairTrial]:
@@ -277,6 +333,7 @@ def variants(trials: list[data.PairTrial], kinds: tuple[str, ...] = KINDS) -> li
             "late": [desynchronised],
             "50hz": [at_50_hz] if tr.meta.get("dataset") == "openaxes" else [],
             "myo": [lambda x: as_a_myo(at_50_hz(x))] if tr.meta.get("dataset") == "openaxes" else [],
+            "rest": [with_rest],
             "from": [(lambda x, t0=t0: late_start(x, t0)) for t0 in T0_S if tr.t[-1] - t0 >= MIN_LEFT_S],
         }
         for kind in KINDS:
@@ -295,8 +352,8 @@ def main(argv: list[str] | None = None) -> int:
         choices=KINDS,
         default=list(KINDS),
         help="variants to run (default all): swapped roles, played backwards, IMUs turned on their"
-        " segments, gyro bias, forearm stream late, 50 Hz, as a Myo (50 Hz, bias, noise), started"
-        " 15 / 30 s late",
+        " segments, gyro bias, forearm stream late, 50 Hz, as a Myo (50 Hz, bias, noise), a 30 s"
+        " rest mid-recording, started 15 / 30 s late",
     )
     args = ap.parse_args(argv)
     if not data.available():
