@@ -189,6 +189,7 @@ def test_the_variants_of_a_trial_by_kind_in_the_printed_order():
         "pair gyro bias",
         "pair forearm 20 ms late",
         "pair with a 30 s rest",
+        "pair with 3 % of samples lost",
         "pair from 15 s",
         "pair from 30 s",
     ]
@@ -231,3 +232,20 @@ def test_a_rest_inserts_still_samples_and_keeps_every_recorded_one():
     again = variants.with_rest(tr, rest_s=10.0)
     other = variants.with_rest(replace(tr, name="other"), rest_s=10.0)
     assert np.array_equal(again.upper.acc, v.upper.acc) and not np.array_equal(other.upper.acc, v.upper.acc)
+
+
+def test_lost_samples_drop_whole_rows_in_bursts_and_keep_the_rest_unaltered():
+    tr = _trial("relative", "pair", n=60000)  # 10 min at 100 Hz
+    v = variants.with_lost_samples(tr)
+    kept = np.isin(tr.t, v.t)
+    lost = 1 - kept.mean()
+    assert 0.025 < lost < 0.035 and v.name == "pair with 3 % of samples lost"
+    assert v.meta["lost_fraction"] == f"{lost:.4f}"
+    assert kept[0] and kept[-1]
+    starts = np.flatnonzero(np.diff(kept.astype(int)) == -1)
+    assert 3.0 < (~kept).sum() / len(starts) < 5.0  # bursts of 40 ms on average at 100 Hz
+    for a, b in ((v.upper, tr.upper), (v.forearm, tr.forearm)):
+        assert np.array_equal(a.acc, b.acc[kept]) and np.array_equal(a.gyr, b.gyr[kept])
+    assert np.array_equal(v.q_true_forearm, tr.q_true_forearm[kept]) and np.array_equal(v.t, tr.t[kept])
+    assert np.array_equal(variants.with_lost_samples(tr).t, v.t)  # seeded by the name
+    assert not np.array_equal(variants.with_lost_samples(replace(tr, name="other")).t, v.t)

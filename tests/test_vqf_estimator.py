@@ -65,6 +65,66 @@ def test_gap_integrates_over_the_real_interval():
     np.testing.assert_allclose(extra, 0.04, atol=2e-3)
 
 
+def _ramp(n=300):
+    """Still, then turning about the vertical at a rate that grows linearly (rad/s) from sample 50."""
+    acc = np.tile([0.0, 0.0, G], (n, 1))
+    gyr = np.zeros((n, 3))
+    gyr[50:, 2] = np.linspace(0.0, 3.0, n - 50)
+    return acc, gyr, np.arange(n) * 0.02
+
+
+def test_a_gap_is_integrated_through_the_samples_interpolated_across_it():
+    """Lost samples of a rate that changes linearly: filling the gap loses nothing (the old rule,
+    the sample after the gap scaled by the periods, turned the gap at that sample's rate)."""
+    from armtrack.core.quat import qconj, qmult, rotation_angle
+
+    acc, gyr, t = _ramp()
+    keep = np.ones(len(t), dtype=bool)
+    keep[150:156] = False  # six samples (120 ms) lost in the ramp
+    q_all = VqfEstimator(0.02).process(acc, gyr, None, t)
+    q_off = offline_orientation(acc, gyr, 0.02, t)
+    looped = VqfEstimator(0.02)
+    tk = t[keep]
+    q_loop = np.array(
+        [
+            looped.update(acc[keep][i], gyr[keep][i], None, None if i == 0 else tk[i] - tk[i - 1])
+            for i in range(len(tk))
+        ]
+    )
+    for q_gap, q_ref in (
+        (VqfEstimator(0.02).process(acc[keep], gyr[keep], None, tk), q_all[keep]),
+        (q_loop, q_all[keep]),
+        (offline_orientation(acc[keep], gyr[keep], 0.02, tk), q_off[keep]),
+    ):
+        assert np.max(rotation_angle(qmult(qconj(q_ref), q_gap))) < 1e-6
+    # the rotation the old rule would have made across the gap differs by ~ half the rate change x gap
+    scaled = gyr[keep].copy()
+    scaled[150, 2] *= 7
+    q_scaled = VqfEstimator(0.02).process(acc[keep], scaled)
+    assert rotation_angle(qmult(qconj(q_all[-1]), q_scaled[-1])) > 1e-3
+
+
+def test_batch_equals_loop_with_gaps_also_split_at_one():
+    acc, gyr, t = _random_data()
+    steps = np.full(len(t), 0.02)
+    steps[[40, 150, 151, 300]] = [0.06, 0.04, 0.1, 0.5]  # gaps of 2-25 periods, one at the split
+    t = np.cumsum(steps)
+    loop = VqfEstimator(0.02)
+    looped = np.array(
+        [loop.update(acc[i], gyr[i], None, None if i == 0 else t[i] - t[i - 1]) for i in range(len(t))]
+    )
+    np.testing.assert_allclose(VqfEstimator(0.02).process(acc, gyr, None, t), looped, atol=1e-12)
+    split = VqfEstimator(0.02)
+    halves = np.vstack(
+        [
+            split.process(acc[:150], gyr[:150], None, t[:150]),
+            split.process(acc[150:], gyr[150:], None, t[150:]),
+        ]
+    )
+    np.testing.assert_allclose(halves, looped, atol=1e-12)
+    assert split.rest_detected.shape == (len(t) - 150,)
+
+
 def test_onboard_estimator_needs_quaternions():
     acc, gyr, _ = _random_data(10)
     with pytest.raises(ValueError, match="onboard quaternion"):

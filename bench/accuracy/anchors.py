@@ -39,8 +39,8 @@ from armtrack.kinematics.heading import OnlineHeadingCorrector, correct_heading_
 
 def vqf_pair(tr: PairTrial) -> tuple[np.ndarray, np.ndarray]:
     return (
-        VqfEstimator(tr.dt).process(tr.upper.acc, tr.upper.gyr),
-        VqfEstimator(tr.dt).process(tr.forearm.acc, tr.forearm.gyr),
+        VqfEstimator(tr.dt).process(tr.upper.acc, tr.upper.gyr, None, tr.t),
+        VqfEstimator(tr.dt).process(tr.forearm.acc, tr.forearm.gyr, None, tr.t),
     )
 
 
@@ -66,7 +66,7 @@ def vqf_1d_corr(tr: PairTrial) -> tuple[np.ndarray, np.ndarray]:
     ang = np.arctan2(np.linalg.norm(c), float(j1 @ j2))
     q_f_from_fv = quat_from_axis_angle(c if np.linalg.norm(c) > 1e-9 else np.array([1.0, 0, 0]), ang)
     q_fv = qmult(q_f, q_f_from_fv)
-    t = np.arange(len(tr.t)) * tr.dt
+    t = np.arange(len(tr.t)) * tr.dt  # qmt takes a fixed period (it asserts a uniform t)
     with contextlib.redirect_stdout(io.StringIO()):
         q_fv_corr, *_ = qmt.headingCorrection(
             tr.upper.gyr,
@@ -89,8 +89,8 @@ def report(tr: PairTrial) -> tuple[np.ndarray, np.ndarray]:
 
     out = []
     for s in (tr.upper, tr.forearm):
-        onboard = VqfEstimator(tr.dt).process(s.acc, s.gyr)
-        out.append(ReportEstimator(tr.dt).process(s.acc, s.gyr, onboard))
+        onboard = VqfEstimator(tr.dt).process(s.acc, s.gyr, None, tr.t)
+        out.append(ReportEstimator(tr.dt).process(s.acc, s.gyr, onboard, tr.t))
     return out[0], out[1]
 
 
@@ -127,8 +127,8 @@ def ring_pair(tr: PairTrial) -> tuple[np.ndarray, np.ndarray]:
 def offline_pair(tr: PairTrial) -> tuple[np.ndarray, np.ndarray]:
     """Offline VQF 6D orientations of both sensors (armtrack's estimator path)."""
     return (
-        offline_orientation(tr.upper.acc, tr.upper.gyr, tr.dt),
-        offline_orientation(tr.forearm.acc, tr.forearm.gyr, tr.dt),
+        offline_orientation(tr.upper.acc, tr.upper.gyr, tr.dt, tr.t),
+        offline_orientation(tr.forearm.acc, tr.forearm.gyr, tr.dt, tr.t),
     )
 
 
@@ -150,14 +150,15 @@ def armtrack_online(tr: PairTrial, dof: int = 1, project: bool = True) -> tuple[
     q_u, q_f = vqf_pair(tr)
     corr = OnlineHeadingCorrector(tr.dt, dof=dof)
     if not project or dof != 1:
-        return q_u, corr.process(q_u, q_f, tr.upper.gyr, tr.forearm.gyr, tr.upper.acc, tr.forearm.acc)
+        return q_u, corr.process(q_u, q_f, tr.upper.gyr, tr.forearm.gyr, tr.upper.acc, tr.forearm.acc, t=tr.t)
     n = len(q_u)
     q_c = np.empty((n, 4))
     j_u = np.full((n, 3), np.nan)  # NaN = no axes yet: passed through unprojected
     j_f = np.full((n, 3), np.nan)
+    steps = [None, *np.diff(tr.t).tolist()]  # the recording's own steps (gaps where samples were lost)
     for i in range(n):
         q_c[i] = corr.update(
-            q_u[i], q_f[i], tr.upper.gyr[i], tr.forearm.gyr[i], tr.upper.acc[i], tr.forearm.acc[i]
+            q_u[i], q_f[i], tr.upper.gyr[i], tr.forearm.gyr[i], tr.upper.acc[i], tr.forearm.acc[i], steps[i]
         )
         if corr.initialized and corr.axes is not None:
             j_u[i], j_f[i] = corr.axes.j_upper, corr.axes.j_forearm
@@ -173,7 +174,7 @@ def armtrack_online_known_axes(tr: PairTrial) -> tuple[np.ndarray, np.ndarray]:
     ).axes
     q_u, q_f = vqf_pair(tr)
     corr = OnlineHeadingCorrector(tr.dt, dof=1, axes=axes)
-    q_c = corr.process(q_u, q_f, tr.upper.gyr, tr.forearm.gyr, tr.upper.acc, tr.forearm.acc)
+    q_c = corr.process(q_u, q_f, tr.upper.gyr, tr.forearm.gyr, tr.upper.acc, tr.forearm.acc, t=tr.t)
     n = len(q_u)
     j_u = np.broadcast_to(axes.j_upper, (n, 3))
     j_f = np.broadcast_to(axes.j_forearm, (n, 3))

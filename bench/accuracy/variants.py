@@ -39,7 +39,11 @@ recordings that no parameter was chosen on (diagnosis only, nothing in armtrack 
   recording's middle third (the recordings here never rest: DIODEM moves at >= 65 deg/s throughout),
   each IMU reading gravity at the inclination offline VQF gives it there plus a Myo's white noise,
   the truth held: a user pausing mid-session, which the heading filters' rest handling and drift
-  model must carry (the relative heading must neither drift nor jump across the pause).
+  model must carry (the relative heading must neither drift nor jump across the pause);
+* **3 % of samples lost**: rows of the pair dropped in bursts (a mean of 40 ms each, as BLE
+  notifications are lost), the timestamps kept, so the recording has gaps as a file recorded from two
+  Myos over a congested radio has; every method gets the timestamps (armtrack scales a gap's
+  gyroscope sample by the periods it spans; RING and qmt's functions take a fixed period).
 
 For each variant: the best anchor (VQF, VQF + 1D corr., RING when installed), armtrack offline and
 online (the hinge path, ``dof=1``, as in ``bench.accuracy``), and whether the issue's targets hold
@@ -310,8 +314,49 @@ def with_rest(tr: data.PairTrial, rest_s: float = REST_S, seed: int | None = Non
     )
 
 
+LOSS_FRACTION = 0.03
+LOSS_BURST_S = 0.04
+
+
+def with_lost_samples(
+    tr: data.PairTrial,
+    fraction: float = LOSS_FRACTION,
+    burst_s: float = LOSS_BURST_S,
+    seed: int | None = None,
+) -> data.PairTrial:
+    """``tr`` with ``fraction`` of its rows dropped in bursts (module docstring), timestamps kept.
+
+    Bursts start independently at each sample; their lengths are geometric with a mean of ``burst_s``
+    (at least one sample). The first and last rows are kept. ``seed`` defaults to one drawn from the
+    recording's name.
+    """
+    if seed is None:
+        seed = zlib.crc32(f"loss {tr.name}".encode())
+    rng = np.random.default_rng(seed)
+    n = len(tr.t)
+    mean_len = max(1.0, burst_s / tr.dt)
+    p_start = fraction / (mean_len * (1.0 - fraction))
+    keep = np.ones(n, dtype=bool)
+    starts = np.flatnonzero(rng.random(n) < p_start)
+    lengths = rng.geometric(1.0 / mean_len, len(starts))
+    for a, length in zip(starts, lengths, strict=True):
+        keep[a : a + length] = False
+    keep[0] = keep[-1] = True
+    return replace(
+        tr,
+        name=f"{tr.name} with {100 * fraction:.0f} % of samples lost",
+        meta={**tr.meta, "lost_fraction": f"{1 - keep.mean():.4f}"},
+        t=tr.t[keep],
+        upper=data.Imu(tr.upper.acc[keep], tr.upper.gyr[keep]),
+        forearm=data.Imu(tr.forearm.acc[keep], tr.forearm.gyr[keep]),
+        q_true_upper=tr.q_true_upper[keep],
+        q_true_forearm=tr.q_true_forearm[keep],
+        valid=tr.valid[keep],
+    )
+
+
 #: The kinds of variant, in the order each recording's rows are printed.
-KINDS = ("swapped", "reversed", "remounted", "bias", "late", "50hz", "myo", "rest", "from")
+KINDS = ("swapped", "reversed", "remounted", "bias", "late", "50hz", "myo", "rest", "loss", "from")
 
 
 def variants(trials: list[data.PairTrial], kinds: tuple[str, ...] = KINDS) -> list[data.PairTrial]:
@@ -334,6 +379,7 @@ def variants(trials: list[data.PairTrial], kinds: tuple[str, ...] = KINDS) -> li
             "50hz": [at_50_hz] if tr.meta.get("dataset") == "openaxes" else [],
             "myo": [lambda x: as_a_myo(at_50_hz(x))] if tr.meta.get("dataset") == "openaxes" else [],
             "rest": [with_rest],
+            "loss": [with_lost_samples],
             "from": [(lambda x, t0=t0: late_start(x, t0)) for t0 in T0_S if tr.t[-1] - t0 >= MIN_LEFT_S],
         }
         for kind in KINDS:
@@ -353,7 +399,7 @@ def main(argv: list[str] | None = None) -> int:
         default=list(KINDS),
         help="variants to run (default all): swapped roles, played backwards, IMUs turned on their"
         " segments, gyro bias, forearm stream late, 50 Hz, as a Myo (50 Hz, bias, noise), a 30 s"
-        " rest mid-recording, started 15 / 30 s late",
+        " rest mid-recording, 3 %% of samples lost, started 15 / 30 s late",
     )
     args = ap.parse_args(argv)
     if not data.available():

@@ -11,9 +11,14 @@ whole recording (forward-backward: better bias estimate and no start-up transien
 
 Irregular sampling: VQF assumes a fixed period ``Ts``. Timestamp jitter is ignored (the sensor
 samples on a regular clock; see :func:`armtrack.estimation.base.step_periods`) and a dropped packet,
-a step of ``k`` periods, is handled by scaling that gyroscope sample by ``k``, so the strapdown
-integration rotates by the measured rate over the real interval; the accelerometer correction keeps
-its nominal time constant. With regular sampling the scale is exactly 1.
+a step of ``k`` periods, is integrated in ``k`` steps of the samples linearly interpolated between the
+one before the gap and the one after (gyroscope and accelerometer; causal: the sample after the gap
+is the one being processed); the output is given at the real samples only. Measured on the DIODEM
+recordings with 3 % of the samples lost in 40 ms bursts (``bench.accuracy.variants``, kind ``loss``),
+this halves what the loss costs the corrected relative orientation against the earlier rule, one
+gyroscope sample scaled by ``k``, which turns the whole gap at the rate of its last sample.
+Gaps longer than :data:`MAX_GAP_S` are integrated over that long. With regular sampling
+the samples go in as they are (the same numbers).
 """
 
 from __future__ import annotations
@@ -26,13 +31,43 @@ from armtrack.estimation.base import BatchPeriods, check_period, periods_from_st
 
 FloatArray = NDArray[np.float64]
 
-#: Largest gap (in sample periods) integrated in one step; longer gaps are clipped to this many
-#: periods so a reconnect after seconds does not turn one gyro sample into a huge rotation.
-MAX_GAP_PERIODS = 10.0
+#: Longest gap (s) integrated across; longer ones are clipped to it, so a reconnect after seconds
+#: does not turn the rates at its ends into a huge rotation. Half a second: within it an arm's
+#: movement (0.5-2 Hz) has not yet turned back, so the interpolated rate still says how far it went.
+MAX_GAP_S = 0.5
 
 
-def _gyro_scale(dt: FloatArray, ts: float) -> FloatArray:
-    return np.clip(dt / ts, 0.0, MAX_GAP_PERIODS)
+def _substeps(periods_s: FloatArray, ts: float) -> NDArray[np.int64]:
+    """Integration steps per sample: the whole periods of its step, from 1 to those of :data:`MAX_GAP_S`."""
+    most = max(1, round(MAX_GAP_S / ts))
+    return np.clip(np.round(np.asarray(periods_s, dtype=float) / ts), 1, most).astype(np.int64)
+
+
+def _fill_gaps(
+    acc: FloatArray, gyr: FloatArray, k: NDArray[np.int64], prev: tuple[FloatArray, FloatArray] | None
+) -> tuple[FloatArray, FloatArray, NDArray[np.int64] | None]:
+    """The samples with each gap filled (module docstring): sample ``i`` preceded by ``k[i] - 1``
+    rows interpolated linearly from sample ``i - 1`` (``prev`` for ``i = 0``; no fill without one).
+
+    Returns the filled ``acc``, ``gyr`` and the rows of the real samples in them (None when nothing
+    was filled: the arrays are the ones given).
+    """
+    k = k.copy()
+    if prev is None and len(k):
+        k[0] = 1
+    if not (k > 1).any():
+        return acc, gyr, None
+    n = len(k)
+    rows = np.repeat(np.arange(n), k)
+    real = np.cumsum(k) - 1
+    frac = (np.arange(len(rows)) - np.repeat(real - k + 1, k) + 1) / k[rows]  # j / k, j = 1 .. k
+    filled = []
+    for x, x_prev in ((acc, None if prev is None else prev[0]), (gyr, None if prev is None else prev[1])):
+        before = np.vstack([x[:1] if x_prev is None else x_prev[None], x[:-1]])
+        out = before[rows] + frac[:, None] * (x[rows] - before[rows])
+        out[real] = x  # the real samples exactly as measured
+        filled.append(np.ascontiguousarray(out))
+    return filled[0], filled[1], real
 
 
 class VqfEstimator:
@@ -50,6 +85,7 @@ class VqfEstimator:
         """Forget all state (orientation, bias estimate, rest detection)."""
         self._vqf = vqf.VQF(self.dt_s, **self.params)
         self._periods.reset()
+        self._last: tuple[FloatArray, FloatArray] | None = None  # the latest sample (acc, gyr)
         #: VQF's rest detection per sample of the latest :meth:`process` call (``(N,)`` bool): the
         #: samples where it had seen this sensor's gyroscope and accelerometer still for ``restMinT``
         #: (1.5 s) and was taking the gyroscope bias from them
@@ -64,11 +100,21 @@ class VqfEstimator:
         quat_onboard_wxyz: ArrayLike | None = None,
         dt_s: float | None = None,
     ) -> FloatArray:
-        """One sample -> ``q_world_from_sensor`` ``(4,)``."""
-        scale = 1.0 if dt_s is None else float(_gyro_scale(periods_from_steps(dt_s, self.dt_s), self.dt_s))
-        gyr = np.ascontiguousarray(np.asarray(gyr_rad_s, dtype=float) * scale)
+        """One sample -> ``q_world_from_sensor`` ``(4,)``; ``dt_s``, the step from the sample before,
+        fills a gap (module docstring)."""
+        gyr = np.ascontiguousarray(np.asarray(gyr_rad_s, dtype=float))
         acc = np.ascontiguousarray(np.asarray(acc_m_s2, dtype=float))
+        k = 1 if dt_s is None else int(_substeps(periods_from_steps(dt_s, self.dt_s), self.dt_s))
+        if k > 1 and self._last is not None:
+            acc_prev, gyr_prev = self._last
+            for j in range(1, k):
+                f = j / k
+                self._vqf.update(
+                    np.ascontiguousarray(gyr_prev + f * (gyr - gyr_prev)),
+                    np.ascontiguousarray(acc_prev + f * (acc - acc_prev)),
+                )
         self._vqf.update(gyr, acc)
+        self._last = (acc.copy(), gyr.copy())
         self.at_rest = bool(self._vqf.getRestDetected())
         return np.asarray(self._vqf.getQuat6D(), dtype=float)
 
@@ -86,12 +132,17 @@ class VqfEstimator:
         if n == 0:
             self.rest_detected = np.zeros(0, dtype=bool)
             return np.empty((0, 4))
-        if t is not None:
-            gyr = gyr * _gyro_scale(self._periods(t, n), self.dt_s)[:, None]
-        out = self._vqf.updateBatch(np.ascontiguousarray(gyr), acc)
-        self.rest_detected = np.asarray(out["restDetected"], dtype=bool)
-        self.at_rest = bool(self.rest_detected[-1])
-        return np.asarray(out["quat6D"], dtype=float)
+        k = _substeps(self._periods(t, n), self.dt_s)
+        acc_in, gyr_in, real = _fill_gaps(acc, np.ascontiguousarray(gyr), k, self._last)
+        out = self._vqf.updateBatch(gyr_in, acc_in)
+        self._last = (acc[-1].copy(), gyr[-1].copy())
+        rest = np.asarray(out["restDetected"], dtype=bool)
+        quat = np.asarray(out["quat6D"], dtype=float)
+        if real is not None:
+            rest, quat = rest[real], quat[real]
+        self.rest_detected = rest
+        self.at_rest = bool(rest[-1])
+        return quat
 
 
 class OnboardEstimator:
@@ -137,14 +188,15 @@ def offline_orientation(
 ) -> FloatArray:
     """Non-causal 6D orientation of a whole recording with VQF's offline variant, ``(N, 4)``.
 
-    ``t``: the sample times, for the gyroscope's scaling at dropped samples (module docstring); with
-    regular sampling every scale is exactly 1 and the gyroscope goes in as it is (the same numbers).
+    ``t``: the sample times, whose gaps are filled for the integration (module docstring); with
+    regular sampling the samples go in as they are (the same numbers).
     """
     acc = np.ascontiguousarray(np.asarray(acc_m_s2, dtype=float))
-    gyr = np.asarray(gyr_rad_s, dtype=float)
+    gyr = np.ascontiguousarray(np.asarray(gyr_rad_s, dtype=float))
+    real = None
     if t is not None:
-        scale = _gyro_scale(step_periods(np.asarray(t, dtype=float), len(acc), dt_s), dt_s)
-        if not np.all(scale == 1.0):
-            gyr = gyr * scale[:, None]
-    out = vqf.offlineVQF(np.ascontiguousarray(gyr), acc, None, float(dt_s), dict(params) or None)
-    return np.asarray(out["quat6D"], dtype=float)
+        k = _substeps(step_periods(np.asarray(t, dtype=float), len(acc), dt_s), dt_s)
+        acc, gyr, real = _fill_gaps(acc, gyr, k, None)
+    out = vqf.offlineVQF(gyr, acc, None, float(dt_s), dict(params) or None)
+    quat = np.asarray(out["quat6D"], dtype=float)
+    return quat if real is None else quat[real]
