@@ -3,17 +3,21 @@
 Two Myos over BLE lose notifications, a few percent in bursts on a busy radio; a recorded file then
 has gaps in ``t``. The orientation filters integrate across each gap
 (:mod:`armtrack.estimation.vqf_estimator`), so the angles at the samples that arrived stay as good
-as without the loss. Simulated: the same recording processed whole and with 3 % of its rows dropped
-in bursts.
+as without the loss, and ``process`` says how much was lost. Simulated: the same recording processed
+whole and with 3 % of its rows dropped in bursts.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
+from armtrack.cli.main import main
 from armtrack.core.recording import Recording, SensorData
-from armtrack.pipeline.process import process_recording
+from armtrack.core.recording_csv import read_recording, read_table_csv
+from armtrack.pipeline.process import lost_samples_note, process_recording
 from armtrack.sources.simulator import simulate
 
 
@@ -51,3 +55,33 @@ def test_three_percent_of_samples_lost_in_bursts_cost_the_elbow_angle_little(onl
     # measured: +0.31 offline, +0.45 online (one gyroscope sample scaled by the gap's periods, the
     # rule before: +1.06 and +1.88)
     assert mae_lossy < mae_whole + 0.6, (mae_whole, mae_lossy)
+
+
+def test_the_note_counts_gaps_lost_samples_and_the_longest() -> None:
+    t = np.arange(100) * 0.02
+    assert lost_samples_note(t, 0.02) is None
+    t_jitter = t + np.random.default_rng(0).uniform(-0.004, 0.004, 100)
+    assert lost_samples_note(t_jitter, 0.02) is None  # jitter is no gap
+    keep = np.ones(100, dtype=bool)
+    keep[[10, 11, 12, 50]] = False  # 3 samples lost after t=0.18, one after t=0.98
+    note = lost_samples_note(t[keep], 0.02)
+    assert note is not None and note.startswith(
+        "2 gaps in t, 4 samples lost (4.0 %), the longest 0.08 s after t=0.18 s"
+    )
+    assert "integrate across each" in note and "longer" not in note
+    t_long = np.concatenate([t, t[-1] + 2.0 + t])  # a reconnect after 2 s
+    assert "1 longer, e.g. a reconnect, integrated over 0.5 s only" in lost_samples_note(t_long, 0.02)
+    assert "integrate" not in lost_samples_note(t[keep], 0.02, integrated=False)
+
+
+def test_process_notes_the_packets_a_simulated_radio_lost(tmp_path: Path) -> None:
+    rec_path, out = tmp_path / "rec.csv", tmp_path / "out.csv"
+    assert main(["simulate", "--motion", "drinking", "--seconds", "20", "--seed", "1", "--drop", "0.05",
+                 "--out", str(rec_path)]) == 0  # fmt: skip
+    assert main(["process", str(rec_path), "--out", str(out)]) == 0
+    cols, meta = read_table_csv(out)
+    rec = read_recording(rec_path)
+    np.testing.assert_array_equal(cols["t"], rec.t)  # a row per recorded sample, none made up
+    notes = [v for k, v in meta.items() if k.startswith("note_") and "gaps in t" in v]
+    lost = int(np.sum(np.round(np.diff(rec.t) / rec.dt_s) - 1))
+    assert len(notes) == 1 and f" {lost} samples lost " in notes[0], notes

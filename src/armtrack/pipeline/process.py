@@ -29,7 +29,7 @@ from armtrack.core.quat import quat_from_roll_pitch_yaw, roll_pitch_yaw_from_qua
 from armtrack.core.recording import Recording
 from armtrack.estimation.accelerometer_check import rest_norm_check
 from armtrack.estimation.report import ReportEstimator, arm_vector, elbow_angle_from_arm_vectors
-from armtrack.estimation.vqf_estimator import OnboardEstimator, VqfEstimator, offline_orientation
+from armtrack.estimation.vqf_estimator import MAX_GAP_S, OnboardEstimator, VqfEstimator, offline_orientation
 from armtrack.kinematics.anthropometry import DEFAULT_HEIGHT_M
 from armtrack.kinematics.calibration import Calibration, auto_calibration
 from armtrack.kinematics.elbow2dof.result import Elbow2DofAxes
@@ -126,6 +126,8 @@ def process_recording(
     cols: dict[str, FloatArray] = {"t": rec.t.copy()}
     notes: list[str] = []
     if (note := moving_start_note(rec.t, rests)) is not None:
+        notes.append(note)
+    if note := lost_samples_note(rec.t, rec.dt_s, integrated=method == "default" and orientation == "vqf"):
         notes.append(note)
     # each gyroscope's rate norm per sample, once for the accelerometer check and the calibration
     gyr_norm = {name: row_norm(s.gyr_rad_s) for name, s in rec.sensors.items()}
@@ -334,6 +336,35 @@ def moving_start_note(t: FloatArray, rests: dict[str, FloatArray]) -> str | None
         " the causal filters learn the gyroscope bias in motion (tens of seconds); early inclination can"
         " be a few deg off (hold the arm still for 2-3 s when a session starts)"
     )
+
+
+def lost_samples_note(t: FloatArray, dt_s: float, integrated: bool = True) -> str | None:
+    """A note when ``t`` has gaps (steps over 1.5 periods ``dt_s``, as the live gap counter counts
+    them): how many, the samples lost, the longest; ``integrated``: the orientation filters integrate
+    across them (up to :data:`armtrack.estimation.vqf_estimator.MAX_GAP_S`). None without gaps."""
+    steps = np.diff(np.asarray(t, dtype=float))
+    gap = steps > 1.5 * dt_s
+    if not gap.any():
+        return None
+    lost = int(np.sum(np.maximum(np.round(steps[gap] / dt_s), 2) - 1))
+    i = int(np.argmax(steps))
+    note = (
+        f"{int(gap.sum())} gaps in t, {lost} samples lost ({100 * lost / (len(t) + lost):.1f} %), the longest"
+        f" {steps[i]:.2f} s after t={t[i]:.2f} s"
+    )
+    if not integrated:
+        return note
+    note += (
+        f": the orientation filters integrate across each through the samples interpolated between its"
+        f" ends, up to {MAX_GAP_S:g} s"
+    )
+    long_gaps = int(np.sum(steps > MAX_GAP_S + 0.5 * dt_s))
+    if long_gaps:
+        note += (
+            f" ({long_gaps} longer, e.g. a reconnect, integrated over {MAX_GAP_S:g} s only: what the arm"
+            " turned beyond that was not measured)"
+        )
+    return note
 
 
 def _online_start_note(
