@@ -1,6 +1,7 @@
 """Accuracy of the live solver's heading correction on the real hinges, fed as two bands deliver.
 
-    .venv/bin/python -m bench.live_accuracy [--arrivals jitter ble] [--pairs rigid foam] [--sim-seeds 0 1]
+    .venv/bin/python -m bench.live_accuracy [--arrivals jitter ble] [--pairs rigid foam] [--loss 0.03]
+                                            [--sim-seeds 0 1]
 
 The DIODEM pairs (``bench.accuracy.data``, resampled to 50 Hz, the Myo's rate) are streamed sample by
 sample into :class:`armtrack.pipeline.live_solver.VqfArmSolver` in the order two bands' packets
@@ -11,7 +12,11 @@ recording's instants; their packets arrive
 * ``jitter``: 10 ms + N(0, 1.5 ms) later, per band (the simulator's model), or
 * ``ble``: at the next BLE connection event, every 7.5 ms, each band's events at their own phase,
 
-always in order per band. Two ways of feeding the heading corrector are compared, side by side in one
+always in order per band. ``--loss FRACTION`` adds, per arrival model, the paired solver with each
+band losing that fraction of its packets on its own, in bursts of 40 ms on average
+(:func:`bench.accuracy.variants.burst_losses`; the solver sees the gaps in the band's sample
+times), scored where both bands' samples arrived. Two ways of feeding the heading corrector are
+compared, side by side in one
 run: ``paired``, the solver as it is (each forearm sample with the upper arm at its instant,
 :mod:`armtrack.pipeline.live_pairing`), and ``newest``, each forearm sample with whichever upper
 sample arrived last (the solver before round 18). The corrector runs synchronously here (the live
@@ -29,6 +34,7 @@ import sys
 
 import numpy as np
 from bench.accuracy import data, metrics
+from bench.accuracy.variants import LOSS_BURST_S, burst_losses
 
 from armtrack.core.quat import heading_quat, qmult
 from armtrack.core.sample import ImuSample
@@ -59,8 +65,11 @@ class SyncCorrector:
         pass
 
 
-def arrival_order(tr: data.PairTrial, arrivals: str, seed: int = 0) -> list[tuple[str, int]]:
-    """(sensor, sample index) in the order the host would receive them."""
+def arrival_order(
+    tr: data.PairTrial, arrivals: str, seed: int = 0, arrived: dict[str, np.ndarray] | None = None
+) -> list[tuple[str, int]]:
+    """(sensor, sample index) in the order the host would receive them; ``arrived``: per band, which
+    samples arrive at all (default: every one)."""
     rng = np.random.default_rng(seed)
     events = []
     for k, name in enumerate(("upper", "forearm")):
@@ -70,23 +79,34 @@ def arrival_order(tr: data.PairTrial, arrivals: str, seed: int = 0) -> list[tupl
             phase = rng.uniform(0.0, 0.0075)
             arrive = np.ceil((tr.t + 0.004 - phase) / 0.0075) * 0.0075 + phase
         arrive = np.maximum.accumulate(arrive)  # one link delivers in order
-        events += [(float(a), k, i, name) for i, a in enumerate(arrive)]
+        got = np.ones(len(tr.t), dtype=bool) if arrived is None else arrived[name]
+        events += [(float(a), k, i, name) for i, a in enumerate(arrive) if got[i]]
     return [(name, i) for _, _, i, name in sorted(events)]
 
 
-def live_error_deg(tr: data.PairTrial, arrivals: str, feed: str) -> float:
-    """The corrected relative orientation's error (deg) with the corrector fed ``feed``-wise."""
+def live_error_deg(tr: data.PairTrial, arrivals: str, feed: str, loss: float = 0.0) -> float:
+    """The corrected relative orientation's error (deg) with the corrector fed ``feed``-wise, each
+    band losing ``loss`` of its packets (scored where both arrived)."""
+    n = len(tr.t)
+    arrived = {
+        name: burst_losses(n, loss, LOSS_BURST_S / tr.dt, np.random.default_rng(k + 1))
+        if loss > 0
+        else np.ones(n, bool)
+        for k, name in enumerate(("upper", "forearm"))
+    }
     sync = SyncCorrector(tr.dt)
     solver = VqfArmSolver(tr.dt)
     solver.close()
     solver.heading = sync if feed == "paired" else None
-    n = len(tr.t)
     q_u, q_f, delta = np.zeros((n, 4)), np.zeros((n, 4)), np.zeros(n)
     upper_seen = False
-    for name, i in arrival_order(tr, arrivals):
+    last: dict[str, int] = {}
+    for name, i in arrival_order(tr, arrivals, arrived=arrived):
         imu = tr.upper if name == "upper" else tr.forearm
         sample = ImuSample(sensor=name, t_s=float(tr.t[i]), acc_m_s2=imu.acc[i], gyr_rad_s=imu.gyr[i])
-        solver.update_sensor(sample, dt_s=None if i == 0 else tr.dt, t_s=float(tr.t[i]))
+        step = None if name not in last else float(tr.t[i] - tr.t[last[name]])
+        last[name] = i
+        solver.update_sensor(sample, dt_s=step, t_s=float(tr.t[i]))
         if name == "upper":
             q_u[i] = solver.q_world_from("upper")
             upper_seen = True
@@ -100,11 +120,14 @@ def live_error_deg(tr: data.PairTrial, arrivals: str, feed: str) -> float:
                 imu.gyr[i],
                 solver.latest_acc("upper"),
                 imu.acc[i],
-                None if i == 0 else tr.dt,
+                step,
             )
         delta[i] = sync.delta_rad
     q_c = qmult(heading_quat(delta), q_f)
-    return metrics.relative_error_deg(tr.t, q_u, q_c, tr.q_true_upper, tr.q_true_forearm, tr.valid)
+    both = arrived["upper"] & arrived["forearm"]
+    return metrics.relative_error_deg(
+        tr.t[both], q_u[both], q_c[both], tr.q_true_upper[both], tr.q_true_forearm[both], tr.valid[both]
+    )
 
 
 def simulated_frame_errors(
@@ -152,6 +175,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--arrivals", nargs="+", choices=ARRIVALS, default=list(ARRIVALS))
     ap.add_argument("--pairs", nargs="+", choices=("rigid", "foam"), default=["rigid", "foam"])
     ap.add_argument(
+        "--loss",
+        type=float,
+        default=0.0,
+        help="also each band losing this fraction of its packets, in 40 ms bursts (e.g. 0.03)",
+    )
+    ap.add_argument(
         "--sim-seeds",
         nargs="*",
         type=int,
@@ -175,11 +204,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"data directory {data.DATA_ROOT} not found", file=sys.stderr)
         return 2 if not args.sim_seeds else 0
     trials = [tr for kind in args.pairs for tr in data.load_diodem(rigid=kind == "rigid", rate_hz=50.0)]
-    cols = [f"{a}, {f}" for a in args.arrivals for f in FEEDS]
+    runs = [(a, f, 0.0) for a in args.arrivals for f in FEEDS]
+    if args.loss > 0:
+        runs += [(a, "paired", args.loss) for a in args.arrivals]
+    cols = [f"{a}, {f}" + (f", {100 * x:g} % lost" if x else "") for a, f, x in runs]
     print("| pair (50 Hz) | " + " | ".join(cols) + " |")
     print("|---|" + "---|" * len(cols))
     for tr in trials:
-        row = [live_error_deg(tr, a, f) for a in args.arrivals for f in FEEDS]
+        row = [live_error_deg(tr, a, f, x) for a, f, x in runs]
         print(f"| {tr.name} | " + " | ".join(f"{v:.2f}" for v in row) + " |", flush=True)
     return 0
 

@@ -318,6 +318,18 @@ LOSS_FRACTION = 0.03
 LOSS_BURST_S = 0.04
 
 
+def burst_losses(n: int, fraction: float, mean_len: float, rng: np.random.Generator) -> np.ndarray:
+    """Which of ``n`` samples arrive (bool ``(n,)``) when ``fraction`` of them are lost in bursts of
+    geometric length, ``mean_len`` samples on average (at least one); the first and last arrive."""
+    mean_len = max(1.0, mean_len)
+    keep = np.ones(n, dtype=bool)
+    starts = np.flatnonzero(rng.random(n) < fraction / (mean_len * (1.0 - fraction)))
+    for a, length in zip(starts, rng.geometric(1.0 / mean_len, len(starts)), strict=True):
+        keep[a : a + length] = False
+    keep[0] = keep[-1] = True
+    return keep
+
+
 def with_lost_samples(
     tr: data.PairTrial,
     fraction: float = LOSS_FRACTION,
@@ -326,22 +338,13 @@ def with_lost_samples(
 ) -> data.PairTrial:
     """``tr`` with ``fraction`` of its rows dropped in bursts (module docstring), timestamps kept.
 
-    Bursts start independently at each sample; their lengths are geometric with a mean of ``burst_s``
-    (at least one sample). The first and last rows are kept. ``seed`` defaults to one drawn from the
-    recording's name.
+    Bursts (:func:`burst_losses`) start independently at each sample; their lengths are geometric
+    with a mean of ``burst_s`` (at least one sample). The first and last rows are kept. ``seed``
+    defaults to one drawn from the recording's name.
     """
     if seed is None:
         seed = zlib.crc32(f"loss {tr.name}".encode())
-    rng = np.random.default_rng(seed)
-    n = len(tr.t)
-    mean_len = max(1.0, burst_s / tr.dt)
-    p_start = fraction / (mean_len * (1.0 - fraction))
-    keep = np.ones(n, dtype=bool)
-    starts = np.flatnonzero(rng.random(n) < p_start)
-    lengths = rng.geometric(1.0 / mean_len, len(starts))
-    for a, length in zip(starts, lengths, strict=True):
-        keep[a : a + length] = False
-    keep[0] = keep[-1] = True
+    keep = burst_losses(len(tr.t), fraction, burst_s / tr.dt, np.random.default_rng(seed))
     return replace(
         tr,
         name=f"{tr.name} with {100 * fraction:.0f} % of samples lost",
