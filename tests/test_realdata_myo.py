@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from armtrack.core.quat import inclination_heading_error, normalize
+from armtrack.core.quat import inclination_heading_error, normalize, qconj, qmult, rotation_angle
 from armtrack.pipeline.process import process_recording
 from armtrack.sources.importers import import_myo_data_capture, list_sessions
 
@@ -39,3 +39,26 @@ def test_inclination_agrees_with_the_myos_onboard_fusion(session: str, online: b
     # give tens of degrees.
     assert np.degrees(np.median(incl[settled])) < 3.5
     assert np.degrees(np.percentile(incl[settled], 95)) < 12.0
+
+
+@pytest.mark.parametrize("session", _sessions())
+@pytest.mark.parametrize("online", [False, True])
+def test_each_seconds_rotation_agrees_with_the_myos_onboard_fusion(session: str, online: bool) -> None:
+    """Heading-free: the rotation over every 1 s (50 samples) in the band's own frame, ours against the
+    Myo's onboard fusion. A filter run at the wrong period turns every rotation too far or too short:
+    at the host stamps' median step (21.0 ms instead of the Myo's 20 ms) the median was 2.05-3.07
+    deg; at 20 ms, 0.48-1.00 (the two sessions with under 5 % of samples lost; the third lost 17 %)."""
+    rec = import_myo_data_capture(DATA, session=session)
+    assert rec.rate_hz == 50.0
+    steps = np.round(np.diff(rec.t) * rec.rate_hz)
+    lost = float(np.sum(np.maximum(steps, 1) - 1)) / len(rec.t)
+    if lost > 0.05:
+        pytest.skip(f"session {session} lost {100 * lost:.0f} % of its samples")
+    onboard = normalize(rec.sensors["upper"].quat_wxyz)
+    cols = process_recording(rec, method="default", online=online).columns
+    ours = np.stack([cols[f"upper_quat_{c}"] for c in "wxyz"], axis=1)
+    w = 50
+    turn_onboard = qmult(qconj(onboard[:-w]), onboard[w:])
+    turn_ours = qmult(qconj(ours[:-w]), ours[w:])
+    diff = np.degrees(rotation_angle(qmult(qconj(turn_onboard), turn_ours)))
+    assert np.median(diff) < 1.5

@@ -18,6 +18,14 @@ the earlier ones of such a run are re-timed one nominal period (20 ms, the Myo's
 before the shared stamp (or spread evenly after the previous sample if that does not fit), counted in
 ``retimed_duplicate_timestamps`` and warned about. Dropouts (steps > 2.5 median steps) are counted in
 ``gaps`` metadata; they are not filled.
+
+The recording's ``rate_hz`` metadata is the Myo's IMU rate, 50 Hz, not the host stamps' median step:
+the host stamps notifications on arrival, in BLE bursts, and in the real sessions here their median
+step is 21.0 ms (47.6 Hz) while the sessions hold 50.1 samples per second with no sample lost. A
+filter run at the median's period turns every rotation 5 % too far: over 1 s windows against the
+Myo's own onboard fusion, causal VQF is 2.53 / 5.13 / 4.16 deg off at the median's period and
+0.69 / 5.07 / 2.99 at 20 ms (the three sessions, ``../shared/data/myo-data-capture``; docs/accuracy.md,
+"Round 20"). The timestamps are kept as recorded.
 """
 
 from __future__ import annotations
@@ -219,6 +227,7 @@ def import_myo_data_capture(
             stacklevel=2,
         )
     meta["t0_unix_us"] = str(int(ts[0]))
+    meta["rate_hz"] = f"{1.0 / MYO_IMU_PERIOD_S:g}"  # the Myo's IMU rate (module docstring)
     if len(t) > 1:
         step = float(np.median(np.diff(t)))
         big = np.diff(t) > 2.5 * step
@@ -268,6 +277,7 @@ def merge_two_sessions(upper: Recording, forearm: Recording, *, max_gap_s: float
         "t0_unix_us": str(t0u),
         "upper_session": upper.meta.get("sensor_session", ""),
         "forearm_session": forearm.meta.get("sensor_session", ""),
+        "rate_hz": f"{1.0 / MYO_IMU_PERIOD_S:g}",
     }
     for n, r in recs.items():
         for key in ("gaps", "retimed_duplicate_timestamps", "unmatched_samples"):
