@@ -189,6 +189,7 @@ def test_the_variants_of_a_trial_by_kind_in_the_printed_order():
         "pair gyro bias",
         "pair forearm 20 ms late",
         "pair with a 30 s rest",
+        "pair mirrored",
         "pair with 3 % of samples lost",
         "pair from 15 s",
         "pair from 30 s",
@@ -249,3 +250,30 @@ def test_lost_samples_drop_whole_rows_in_bursts_and_keep_the_rest_unaltered():
     assert np.array_equal(v.q_true_forearm, tr.q_true_forearm[kept]) and np.array_equal(v.t, tr.t[kept])
     assert np.array_equal(variants.with_lost_samples(tr).t, v.t)  # seeded by the name
     assert not np.array_equal(variants.with_lost_samples(replace(tr, name="other")).t, v.t)
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1))
+def test_a_mirrored_trial_is_the_mirror_image_in_the_world_and_scores_alike(seed):
+    tr = _trial("relative", seed=seed)
+    mi = variants.mirrored(tr)
+    m = np.array([1.0, -1.0, 1.0])
+    for side in ("upper", "forearm"):
+        q0, q1 = getattr(tr, f"q_true_{side}"), getattr(mi, f"q_true_{side}")
+        imu0, imu1 = getattr(tr, side), getattr(mi, side)
+        # world vectors are reflected (acceleration) or reflected and negated (angular rate: axial)
+        np.testing.assert_allclose(qrotate(q1, imu1.acc), qrotate(q0, imu0.acc) * m, atol=1e-12)
+        np.testing.assert_allclose(qrotate(q1, imu1.gyr), -qrotate(q0, imu0.gyr) * m, atol=1e-12)
+    again = variants.mirrored(mi)  # an involution
+    np.testing.assert_array_equal(again.forearm.gyr, tr.forearm.gyr)
+    np.testing.assert_array_equal(again.q_true_upper, tr.q_true_upper)
+    # an estimate mirrored with the truth scores what it scored: rotated truths as estimates
+    rng = np.random.default_rng(seed)
+    q_err = rng.normal(size=4)
+    q_err /= np.linalg.norm(q_err)
+    est_f = qmult(tr.q_true_forearm, q_err)
+    flip = np.array([1.0, -1.0, 1.0, -1.0])
+    for f in (metrics.relative_error_deg, metrics.joint_angle_error_deg):
+        a = f(tr.t, tr.q_true_upper, est_f, tr.q_true_upper, tr.q_true_forearm, tr.valid, 0.0)
+        b = f(mi.t, mi.q_true_upper, est_f * flip, mi.q_true_upper, mi.q_true_forearm, mi.valid, 0.0)
+        assert b == pytest.approx(a, abs=1e-6)

@@ -247,3 +247,32 @@ def test_the_moving_start_note_names_only_the_sensors_never_still_early() -> Non
     assert moving_start_note(t, {"upper": still_early, "forearm": still_early}) is None
     short = t < START_REST_WITHIN_S - 1.0  # a recording shorter than the window: nothing to say
     assert moving_start_note(t[short], {"upper": np.zeros(short.sum(), bool)}) is None
+
+
+@pytest.mark.parametrize("online", [False, True])
+def test_a_left_arm_is_processed_as_the_mirror_image_of_a_right_one(online: bool) -> None:
+    """The simulator's right arm, mirrored (each band reads ``M a``, ``-M w`` and the onboard ``M R M``,
+    ``M = diag(1, -1, 1)``) and processed with ``side="left"``: every ISB angle as the right arm's."""
+    from armtrack.core.recording import Recording, SensorData
+
+    rec, truth = simulate("drinking", 20.0, seed=1)
+    m, flip = np.array([1.0, -1.0, 1.0]), np.array([1.0, -1.0, 1.0, -1.0])
+    left = Recording(
+        t=rec.t.copy(),
+        sensors={
+            n: SensorData(
+                s.acc_m_s2 * m, -s.gyr_rad_s * m, None if s.quat_wxyz is None else s.quat_wxyz * flip
+            )
+            for n, s in rec.sensors.items()
+        },
+        meta=dict(rec.meta),
+    )
+    a = process_recording(rec, online=online).columns
+    b = process_recording(left, online=online, side="left").columns
+    for c in ("elbow_flexion_deg", "elbow_pronation_deg", "shoulder_plane_deg", "shoulder_elevation_deg",
+              "shoulder_rotation_deg", "elbow_angle_deg"):  # fmt: skip
+        d = (a[c] - b[c] + 180.0) % 360.0 - 180.0
+        assert np.max(np.abs(d)) < 1e-3, c
+    np.testing.assert_allclose(b["elbow_pos_y"], -a["elbow_pos_y"], atol=1e-6)
+    err = np.abs(b["elbow_flexion_deg"] - np.degrees(truth.elbow_flexion_rad))[rec.t > 5.0]
+    assert err.mean() < 2.0

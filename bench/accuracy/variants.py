@@ -40,6 +40,10 @@ recordings that no parameter was chosen on (diagnosis only, nothing in armtrack 
   each IMU reading gravity at the inclination offline VQF gives it there plus a Myo's white noise,
   the truth held: a user pausing mid-session, which the heading filters' rest handling and drift
   model must carry (the relative heading must neither drift nor jump across the pause);
+* **mirrored**: the recording reflected in the plane normal to the sensors' y (each IMU reads
+  ``M acc`` and ``-M gyr`` with ``M = diag(1, -1, 1)``; the truth ``M R M``): the mirror image of the
+  motion, measured by the mirror images of the sensors, as a left arm mirrors a right one. The
+  metrics are unchanged by it, so any difference is an assumption of handedness in a method;
 * **3 % of samples lost**: rows of the pair dropped in bursts (a mean of 40 ms each, as BLE
   notifications are lost), the timestamps kept, so the recording has gaps as a file recorded from two
   Myos over a congested radio has; every method gets the timestamps (armtrack scales a gap's
@@ -314,6 +318,26 @@ def with_rest(tr: data.PairTrial, rest_s: float = REST_S, seed: int | None = Non
     )
 
 
+def mirrored(tr: data.PairTrial) -> data.PairTrial:
+    """``tr`` reflected in the sensors' x-z plane (module docstring): a right-handed recording of the
+    mirror-image motion. Accelerations are vectors (``M a``), angular rates axial vectors (``-M w``,
+    ``det M = -1``); a rotation ``R`` becomes ``M R M``, quaternion ``(w, -x, y, -z)``."""
+    m = np.array([1.0, -1.0, 1.0])
+    flip = np.array([1.0, -1.0, 1.0, -1.0])
+
+    def imu(x: data.Imu) -> data.Imu:
+        return data.Imu(x.acc * m, -x.gyr * m)
+
+    return replace(
+        tr,
+        name=f"{tr.name} mirrored",
+        upper=imu(tr.upper),
+        forearm=imu(tr.forearm),
+        q_true_upper=tr.q_true_upper * flip,
+        q_true_forearm=tr.q_true_forearm * flip,
+    )
+
+
 LOSS_FRACTION = 0.03
 LOSS_BURST_S = 0.04
 
@@ -359,7 +383,7 @@ def with_lost_samples(
 
 
 #: The kinds of variant, in the order each recording's rows are printed.
-KINDS = ("swapped", "reversed", "remounted", "bias", "late", "50hz", "myo", "rest", "loss", "from")
+KINDS = ("swapped", "reversed", "remounted", "bias", "late", "50hz", "myo", "rest", "mirror", "loss", "from")
 
 
 def variants(trials: list[data.PairTrial], kinds: tuple[str, ...] = KINDS) -> list[data.PairTrial]:
@@ -382,6 +406,7 @@ def variants(trials: list[data.PairTrial], kinds: tuple[str, ...] = KINDS) -> li
             "50hz": [at_50_hz] if tr.meta.get("dataset") == "openaxes" else [],
             "myo": [lambda x: as_a_myo(at_50_hz(x))] if tr.meta.get("dataset") == "openaxes" else [],
             "rest": [with_rest],
+            "mirror": [mirrored],
             "loss": [with_lost_samples],
             "from": [(lambda x, t0=t0: late_start(x, t0)) for t0 in T0_S if tr.t[-1] - t0 >= MIN_LEFT_S],
         }
@@ -402,7 +427,7 @@ def main(argv: list[str] | None = None) -> int:
         default=list(KINDS),
         help="variants to run (default all): swapped roles, played backwards, IMUs turned on their"
         " segments, gyro bias, forearm stream late, 50 Hz, as a Myo (50 Hz, bias, noise), a 30 s"
-        " rest mid-recording, 3 %% of samples lost, started 15 / 30 s late",
+        " rest mid-recording, mirrored (a left arm), 3 %% of samples lost, started 15 / 30 s late",
     )
     args = ap.parse_args(argv)
     if not data.available():
