@@ -187,6 +187,7 @@ def test_the_variants_of_a_trial_by_kind_in_the_printed_order():
         "pair reversed",
         "pair remounted",
         "pair gyro bias",
+        "pair gyro scale error",
         "pair forearm 20 ms late",
         "pair with a 30 s rest",
         "pair mirrored",
@@ -277,3 +278,19 @@ def test_a_mirrored_trial_is_the_mirror_image_in_the_world_and_scores_alike(seed
         a = f(tr.t, tr.q_true_upper, est_f, tr.q_true_upper, tr.q_true_forearm, tr.valid, 0.0)
         b = f(mi.t, mi.q_true_upper, est_f * flip, mi.q_true_upper, mi.q_true_forearm, mi.valid, 0.0)
         assert b == pytest.approx(a, abs=1e-6)
+
+
+def test_a_scaled_gyroscope_is_a_fixed_matrix_within_the_datasheets_tolerances():
+    tr = _trial("relative", "pair", n=200)
+    v = variants.gyro_scaled(tr)
+    assert v.name == "pair gyro scale error"
+    for before, after in ((tr.upper, v.upper), (tr.forearm, v.forearm)):
+        m = _frame_turn(before, after).T  # gyr_after = gyr_before @ m.T
+        e = m - np.eye(3)
+        assert np.all(np.abs(np.diag(e)) <= variants.GYR_SCALE_ERROR)
+        off = e[~np.eye(3, dtype=bool)]
+        assert np.all(np.abs(off) <= variants.GYR_CROSS_AXIS) and np.any(off != 0)
+        np.testing.assert_allclose(after.gyr, before.gyr @ m.T, atol=1e-12)
+        assert np.array_equal(after.acc, before.acc)
+    assert not np.allclose(_frame_turn(tr.upper, v.upper), _frame_turn(tr.forearm, v.forearm))  # per IMU
+    assert np.array_equal(variants.gyro_scaled(tr).upper.gyr, v.upper.gyr)  # seeded by the name

@@ -20,6 +20,7 @@ from armtrack.kinematics.joint_model import (
     PARALLEL_AXES_COS,
     correct_heading_elbow_or_hinge,
     hinge_explains,
+    offline_hinge_fits,
 )
 from armtrack.pipeline.process import _orientations, process_recording
 from armtrack.sources.simulator import SimConfig, simulate
@@ -321,3 +322,26 @@ def test_more_motion_never_lets_a_rejected_hinge_stand(r_e, ratio, s_short, s_lo
 def test_no_motion_leaves_nothing_to_compare():
     assert not hinge_explains(float("nan"), 0.1, 30.0)
     assert not hinge_explains(0.1, float("nan"), 30.0)
+
+
+@given(st.floats(0.005, 1.0), st.floats(0.1, 50.0), st.floats(1.0, 600.0))
+def test_offline_a_hinge_stands_against_unidentified_2dof_axes_unless_rejected(r_e, ratio, moving_s):
+    """Identified 2-DoF axes: the hinge must fit at the ratio's mean. Unidentified ones: it stands
+    unless the relative rate rejects it (:func:`hinge_explains`); never on a residual the mean
+    comparison would not let through where the axes are identified but the test rejects."""
+    r_h = math.sqrt(ratio) * r_e
+    at_mean = r_h**2 <= HINGE_RATIO * r_e**2
+    assert offline_hinge_fits(r_h, r_e, True, moving_s) == at_mean
+    assert offline_hinge_fits(r_h, r_e, False, moving_s) == (at_mean or hinge_explains(r_h, r_e, moving_s))
+    if offline_hinge_fits(r_h, r_e, True, moving_s):
+        assert offline_hinge_fits(r_h, r_e, False, moving_s)
+
+
+def test_offline_unidentified_axes_give_the_hinge_the_noises_spread():
+    """A minute of motion: a ratio of 2.25 (OpenAXES circle-250 with a gyroscope scale error) lets the
+    hinge stand against unidentified axes, not against identified ones; a pronating forearm's 23 does
+    not (simulated Myo motions: 23-1400)."""
+    r_e = 0.018
+    assert offline_hinge_fits(math.sqrt(2.25) * r_e, r_e, False, 60.0)
+    assert not offline_hinge_fits(math.sqrt(2.25) * r_e, r_e, True, 60.0)
+    assert not offline_hinge_fits(math.sqrt(23.0) * r_e, r_e, False, 60.0)

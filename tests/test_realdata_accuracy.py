@@ -185,6 +185,36 @@ def test_a_parallel_2dof_fit_gives_way_to_a_hinge_that_fits_even_with_unidentifi
 
 
 @pytest.mark.skipif(not (DATA / "openaxes").is_dir(), reason="../shared/data/openaxes absent")
+@pytest.mark.parametrize(
+    ("run", "variant", "limit"),
+    [
+        ("circle-250", "gyro_scaled", 1.2),
+        ("circle-100", "gyro_scaled", 1.4),
+        ("circle-150", "gyro_biased", 1.4),
+    ],
+)
+def test_unidentified_2dof_axes_do_not_outvote_a_hinge_the_relative_rate_does_not_reject(run, variant, limit):
+    """OpenAXES with a Myo-class gyroscope scale error or bias: the 2-DoF axes are not identified, and
+    the hinge leaves 2.25x (circle-250, scale) the 2-DoF's squared relative rate, over the mean
+    comparison's 2 but well inside the noise's spread. The 2-DoF result was kept: 5.28 / 1.67 / 1.53
+    deg. The hinge is taken: 0.90 / 1.08 / 1.12."""
+    from bench.accuracy import anchors, data, metrics, variants
+
+    from armtrack.kinematics.joint_model import correct_heading_elbow_or_hinge
+
+    tr = getattr(variants, variant)(next(t for t in data.load_openaxes() if t.name.endswith(run)))
+    q_u, q_f = anchors.offline_pair(tr)
+    r = correct_heading_elbow_or_hinge(
+        tr.t, q_u, q_f, tr.upper.gyr, tr.forearm.gyr, tr.upper.acc, tr.forearm.acc
+    )
+    err = metrics.joint_angle_error_deg(
+        tr.t, q_u, r.q_world_from_forearm, tr.q_true_upper, tr.q_true_forearm, tr.valid
+    )
+    assert not r.elbow_axes.excited and r.model == "hinge", r.note
+    assert err < limit, f"{tr.name}: {err:.2f} deg"
+
+
+@pytest.mark.skipif(not (DATA / "openaxes").is_dir(), reason="../shared/data/openaxes absent")
 def test_a_2dof_re_fit_that_fails_its_own_model_does_not_move_the_online_heading():
     """OpenAXES circle-250 with a Myo-class gyroscope bias (`variants.gyro_biased`): before the hinge
     filter starts, the 2-DoF filter's second re-fit (6.9 s) fails its own noise model (residual 5.3)

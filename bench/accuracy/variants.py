@@ -40,6 +40,10 @@ recordings that no parameter was chosen on (diagnosis only, nothing in armtrack 
   each IMU reading gravity at the inclination offline VQF gives it there plus a Myo's white noise,
   the truth held: a user pausing mid-session, which the heading filters' rest handling and drift
   model must carry (the relative heading must neither drift nor jump across the pause);
+* **gyro scale**: each IMU's gyroscope with its own scale factor and cross-axis error, as the
+  Myo's MPU-9150 datasheet allows them uncalibrated (sensitivity +-3 % per axis, cross-axis +-2 %):
+  every rotation measured a few percent off, so each sensor's heading drifts with the motion itself
+  (the drift models assume a slowly varying rate);
 * **mirrored**: the recording reflected in the plane normal to the sensors' y (each IMU reads
   ``M acc`` and ``-M gyr`` with ``M = diag(1, -1, 1)``; the truth ``M R M``): the mirror image of the
   motion, measured by the mirror images of the sensors, as a left arm mirrors a right one. The
@@ -318,6 +322,26 @@ def with_rest(tr: data.PairTrial, rest_s: float = REST_S, seed: int | None = Non
     )
 
 
+GYR_SCALE_ERROR = 0.03
+GYR_CROSS_AXIS = 0.02
+
+
+def gyro_scaled(tr: data.PairTrial, seed: int | None = None) -> data.PairTrial:
+    """``tr`` with each IMU's gyroscope read through ``I + E``: diagonal uniform in
+    +-:data:`GYR_SCALE_ERROR`, off-diagonal in +-:data:`GYR_CROSS_AXIS` (module docstring). The truth
+    and the accelerometers are unchanged. ``seed`` defaults to one drawn from the recording's name."""
+    if seed is None:
+        seed = zlib.crc32(f"scale {tr.name}".encode())
+    rng = np.random.default_rng(seed)
+
+    def scaled(imu: data.Imu) -> data.Imu:
+        e = rng.uniform(-GYR_CROSS_AXIS, GYR_CROSS_AXIS, (3, 3))
+        np.fill_diagonal(e, rng.uniform(-GYR_SCALE_ERROR, GYR_SCALE_ERROR, 3))
+        return data.Imu(imu.acc, imu.gyr @ (np.eye(3) + e).T)
+
+    return replace(tr, name=f"{tr.name} gyro scale error", upper=scaled(tr.upper), forearm=scaled(tr.forearm))
+
+
 def mirrored(tr: data.PairTrial) -> data.PairTrial:
     """``tr`` reflected in the sensors' x-z plane (module docstring): a right-handed recording of the
     mirror-image motion. Accelerations are vectors (``M a``), angular rates axial vectors (``-M w``,
@@ -383,7 +407,20 @@ def with_lost_samples(
 
 
 #: The kinds of variant, in the order each recording's rows are printed.
-KINDS = ("swapped", "reversed", "remounted", "bias", "late", "50hz", "myo", "rest", "mirror", "loss", "from")
+KINDS = (
+    "swapped",
+    "reversed",
+    "remounted",
+    "bias",
+    "scale",
+    "late",
+    "50hz",
+    "myo",
+    "rest",
+    "mirror",
+    "loss",
+    "from",
+)
 
 
 def variants(trials: list[data.PairTrial], kinds: tuple[str, ...] = KINDS) -> list[data.PairTrial]:
@@ -402,6 +439,7 @@ def variants(trials: list[data.PairTrial], kinds: tuple[str, ...] = KINDS) -> li
             "reversed": [time_reversed],
             "remounted": [remounted],
             "bias": [gyro_biased],
+            "scale": [gyro_scaled],
             "late": [desynchronised],
             "50hz": [at_50_hz] if tr.meta.get("dataset") == "openaxes" else [],
             "myo": [lambda x: as_a_myo(at_50_hz(x))] if tr.meta.get("dataset") == "openaxes" else [],
@@ -426,8 +464,9 @@ def main(argv: list[str] | None = None) -> int:
         choices=KINDS,
         default=list(KINDS),
         help="variants to run (default all): swapped roles, played backwards, IMUs turned on their"
-        " segments, gyro bias, forearm stream late, 50 Hz, as a Myo (50 Hz, bias, noise), a 30 s"
-        " rest mid-recording, mirrored (a left arm), 3 %% of samples lost, started 15 / 30 s late",
+        " segments, gyro bias, gyro scale error, forearm stream late, 50 Hz, as a Myo (50 Hz, bias,"
+        " noise), a 30 s rest mid-recording, mirrored (a left arm), 3 %% of samples lost, started"
+        " 15 / 30 s late",
     )
     args = ap.parse_args(argv)
     if not data.available():

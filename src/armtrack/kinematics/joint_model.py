@@ -131,6 +131,23 @@ def axes_parallel(axes: Elbow2DofAxes) -> bool:
 HEADING_AGREE_RAD = math.radians(45.0)
 
 
+def offline_hinge_fits(r_hinge: float, r_elbow: float, elbow_identified: bool, moving_s: float) -> bool:
+    """Offline, whether the hinge fits the motion as well as the 2-DoF elbow (unexplained relative
+    rates :func:`unexplained_rate_rms`, rad/s, from ``moving_s`` seconds of motion).
+
+    Where the 2-DoF axes are identified: at the ratio's mean, ``r_hinge^2 <= HINGE_RATIO r_2dof^2``
+    (their result is the better one where the forearm pronates little; :func:`hinge_explains`).
+    Where they are not, the 2-DoF result rests on the bands' priors, and its second axis, fitted to
+    what no motion determined, explains noise: the hinge stands unless the relative rate rejects it
+    (:func:`hinge_explains`, the online choice's test). Measured (docs/accuracy.md, "Round 20"): on
+    OpenAXES with a Myo-class gyroscope scale error (ratios 2.25, hinge 0.027 and 2-DoF 0.018 rad/s
+    rms on circle-250) the mean test kept a 2-DoF result 5.28 deg off where the hinge gives 0.90.
+    """
+    if r_hinge**2 <= HINGE_RATIO * r_elbow**2:
+        return True
+    return not elbow_identified and hinge_explains(r_hinge, r_elbow, moving_s)
+
+
 @dataclass
 class ElbowOrHingeCorrection:
     """Result of :func:`correct_heading_elbow_or_hinge`.
@@ -205,7 +222,8 @@ def correct_heading_elbow_or_hinge(
     r_hinge = unexplained_rate_rms(q_u, hinge.q_world_from_forearm, w_u, w_f, ha.j_upper, None)
     figures = f"unexplained relative rate: hinge {r_hinge:.3f}, 2-DoF {r_elbow:.3f} rad/s rms"
     observed = ha.information_rad_s >= HINGE_UNOBSERVED_INFORMATION_RAD_S  # false for nan
-    hinge_fits = r_hinge**2 <= HINGE_RATIO * r_elbow**2
+    moving_s = moving_seconds(w_u, w_f, step_s) if step_s is not None else 0.0
+    hinge_fits = offline_hinge_fits(r_hinge, r_elbow, elbow.axes.excited, moving_s)
     # the 2-DoF axes are a hinge's (PARALLEL_AXES_COS)
     hinge_by_axes = parallel and (ha.excited or hinge_fits)
     if hinge_by_axes or (observed and hinge_fits):
