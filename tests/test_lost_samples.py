@@ -4,7 +4,7 @@ Two Myos over BLE lose notifications, a few percent in bursts on a busy radio; a
 has gaps in ``t``. The orientation filters integrate across each gap
 (:mod:`armtrack.estimation.vqf_estimator`), so the angles at the samples that arrived stay as good
 as without the loss, and ``process`` says how much was lost. Simulated: the same recording processed
-whole and with 3 % of its rows dropped in bursts.
+whole and with 3 % of its rows dropped, 60 ms at a time.
 """
 
 from __future__ import annotations
@@ -21,13 +21,12 @@ from armtrack.pipeline.process import lost_samples_note, process_recording
 from armtrack.sources.simulator import simulate
 
 
-def _drop_bursts(n: int, fraction: float, mean_len: float, seed: int) -> np.ndarray:
-    rng = np.random.default_rng(seed)
+def _drop_bursts(n: int, every: int = 100, length: int = 3) -> np.ndarray:
+    """Which of ``n`` rows are kept when ``length`` consecutive ones are lost every ``every`` rows
+    (3 % in 60 ms bursts at 50 Hz by default); the first and last rows are kept."""
     keep = np.ones(n, dtype=bool)
-    starts = np.flatnonzero(rng.random(n) < fraction / (mean_len * (1 - fraction)))
-    for a, length in zip(starts, rng.geometric(1 / mean_len, len(starts)), strict=True):
+    for a in range(every // 2, n - length - 1, every):
         keep[a : a + length] = False
-    keep[0] = keep[-1] = True
     return keep
 
 
@@ -44,17 +43,17 @@ def _rows(rec: Recording, keep: np.ndarray) -> Recording:
 @pytest.mark.parametrize("online", [False, True])
 def test_three_percent_of_samples_lost_in_bursts_cost_the_elbow_angle_little(online: bool) -> None:
     rec, truth = simulate("random", 60.0, seed=3)  # fast motion in every direction: gaps cost most
-    keep = _drop_bursts(len(rec.t), 0.03, 3.0, seed=1)  # bursts of 60 ms on average at 50 Hz
-    assert 0.02 < 1 - keep.mean() < 0.04 and np.diff(rec.t[keep]).max() > 0.1
+    keep = _drop_bursts(len(rec.t))  # 3 % lost, 60 ms at a time
+    assert 0.029 < 1 - keep.mean() < 0.031 and np.diff(rec.t[keep]).max() > 0.07
     whole = process_recording(rec, online=online).columns["elbow_angle_deg"]
     lossy = process_recording(_rows(rec, keep), online=online).columns["elbow_angle_deg"]
     true = np.degrees(truth.elbow_angle_rad)
     after = rec.t >= 5.0
     mae_whole = float(np.mean(np.abs(whole - true)[after]))
     mae_lossy = float(np.mean(np.abs(lossy - true[keep])[after[keep]]))
-    # measured: +0.31 offline, +0.45 online (one gyroscope sample scaled by the gap's periods, the
-    # rule before: +1.06 and +1.88)
-    assert mae_lossy < mae_whole + 0.6, (mae_whole, mae_lossy)
+    # measured: +0.08 offline, +0.07 online (one gyroscope sample scaled by the gap's periods, the
+    # rule before: +0.63 and +1.42)
+    assert mae_lossy < mae_whole + 0.3, (mae_whole, mae_lossy)
 
 
 def test_the_note_counts_gaps_lost_samples_and_the_longest() -> None:

@@ -17,8 +17,13 @@ def _random_data(n=400, seed=0):
     return acc, gyr, t
 
 
-def test_batch_equals_loop_also_split():
+@pytest.mark.parametrize("gaps", [False, True])
+def test_batch_equals_loop_also_split(gaps):
     acc, gyr, t = _random_data()
+    if gaps:  # samples lost: gaps of 2-25 periods, one where the batch is split
+        steps = np.full(len(t), 0.02)
+        steps[[40, 150, 151, 300]] = [0.06, 0.04, 0.1, 0.5]
+        t = np.cumsum(steps)
     loop = VqfEstimator(0.02)
     looped = np.array(
         [loop.update(acc[i], gyr[i], None, None if i == 0 else t[i] - t[i - 1]) for i in range(len(t))]
@@ -32,6 +37,7 @@ def test_batch_equals_loop_also_split():
         ]
     )
     np.testing.assert_allclose(halves, looped, atol=1e-12)
+    assert split.rest_detected.shape == (len(t) - 150,)
     split.reset()
     np.testing.assert_allclose(split.process(acc, gyr, None, t), looped, atol=1e-12)
 
@@ -102,27 +108,6 @@ def test_a_gap_is_integrated_through_the_samples_interpolated_across_it():
     scaled[150, 2] *= 7
     q_scaled = VqfEstimator(0.02).process(acc[keep], scaled)
     assert rotation_angle(qmult(qconj(q_all[-1]), q_scaled[-1])) > 1e-3
-
-
-def test_batch_equals_loop_with_gaps_also_split_at_one():
-    acc, gyr, t = _random_data()
-    steps = np.full(len(t), 0.02)
-    steps[[40, 150, 151, 300]] = [0.06, 0.04, 0.1, 0.5]  # gaps of 2-25 periods, one at the split
-    t = np.cumsum(steps)
-    loop = VqfEstimator(0.02)
-    looped = np.array(
-        [loop.update(acc[i], gyr[i], None, None if i == 0 else t[i] - t[i - 1]) for i in range(len(t))]
-    )
-    np.testing.assert_allclose(VqfEstimator(0.02).process(acc, gyr, None, t), looped, atol=1e-12)
-    split = VqfEstimator(0.02)
-    halves = np.vstack(
-        [
-            split.process(acc[:150], gyr[:150], None, t[:150]),
-            split.process(acc[150:], gyr[150:], None, t[150:]),
-        ]
-    )
-    np.testing.assert_allclose(halves, looped, atol=1e-12)
-    assert split.rest_detected.shape == (len(t) - 150,)
 
 
 def test_onboard_estimator_needs_quaternions():
