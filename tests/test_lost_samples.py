@@ -65,9 +65,15 @@ def test_the_note_counts_gaps_lost_samples_and_the_longest() -> None:
     keep[[10, 11, 12, 50]] = False  # 3 samples lost after t=0.18, one after t=0.98
     note = lost_samples_note(t[keep], 0.02)
     assert note is not None and note.startswith(
-        "2 gaps in t, 4 samples lost (4.0 %), the longest 0.08 s after t=0.18 s"
+        "2 gaps in t skipping 4 sample times at 50 Hz, the longest 0.08 s after t=0.18 s; the duration"
+        " holds 4 samples more than recorded (4.0 % lost); the orientation filters integrate"
     )
-    assert "integrate across each" in note and "longer" not in note
+    assert "late timestamps" not in note and "longer" not in note
+    late = t.copy()
+    late[50] += 0.015  # stamped late, the next one on time: a gap in t, nothing lost
+    note = lost_samples_note(late, 0.02)
+    assert "skipping 1 sample times" in note and "holds 0 samples more" in note
+    assert "most gaps are late timestamps, not lost samples" in note
     t_long = np.concatenate([t, t[-1] + 2.0 + t])  # a reconnect after 2 s
     assert "1 longer, e.g. a reconnect, integrated over 0.5 s only" in lost_samples_note(t_long, 0.02)
     assert "integrate" not in lost_samples_note(t[keep], 0.02, integrated=False)
@@ -82,5 +88,5 @@ def test_process_notes_the_packets_a_simulated_radio_lost(tmp_path: Path) -> Non
     rec = read_recording(rec_path)
     np.testing.assert_array_equal(cols["t"], rec.t)  # a row per recorded sample, none made up
     notes = [v for k, v in meta.items() if k.startswith("note_") and "gaps in t" in v]
-    lost = int(np.sum(np.round(np.diff(rec.t) / rec.dt_s) - 1))
-    assert len(notes) == 1 and f" {lost} samples lost " in notes[0], notes
+    lost = round((rec.t[-1] - rec.t[0]) / rec.dt_s) + 1 - len(rec.t)
+    assert lost > 0 and len(notes) == 1 and f" holds {lost} samples more than recorded " in notes[0], notes

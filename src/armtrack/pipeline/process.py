@@ -340,23 +340,31 @@ def moving_start_note(t: FloatArray, rests: dict[str, FloatArray]) -> str | None
 
 def lost_samples_note(t: FloatArray, dt_s: float, integrated: bool = True) -> str | None:
     """A note when ``t`` has gaps (steps over 1.5 periods ``dt_s``, as the live gap counter counts
-    them): how many, the samples lost, the longest; ``integrated``: the orientation filters integrate
-    across them (up to :data:`armtrack.estimation.vqf_estimator.MAX_GAP_S`). None without gaps."""
-    steps = np.diff(np.asarray(t, dtype=float))
+    them): how many, the sample times they skip, the longest, and how many samples the recording's
+    duration holds beyond those recorded at the nominal rate (a late stamp followed by early ones
+    is a gap in ``t`` that lost nothing: host-stamped files have them); ``integrated``: the
+    orientation filters integrate across gaps (up to :data:`armtrack.estimation.vqf_estimator.MAX_GAP_S`).
+    None without gaps."""
+    t = np.asarray(t, dtype=float)
+    steps = np.diff(t)
     gap = steps > 1.5 * dt_s
     if not gap.any():
         return None
-    lost = int(np.sum(np.maximum(np.round(steps[gap] / dt_s), 2) - 1))
+    skipped = int(np.sum(np.maximum(np.round(steps[gap] / dt_s), 2) - 1))
+    missing = round((t[-1] - t[0]) / dt_s) + 1 - len(t)
     i = int(np.argmax(steps))
     note = (
-        f"{int(gap.sum())} gaps in t, {lost} samples lost ({100 * lost / (len(t) + lost):.1f} %), the longest"
-        f" {steps[i]:.2f} s after t={t[i]:.2f} s"
+        f"{int(gap.sum())} gaps in t skipping {skipped} sample times at {1 / dt_s:g} Hz, the longest"
+        f" {steps[i]:.2f} s after t={t[i]:.2f} s; the duration holds {max(missing, 0)} samples more than"
+        f" recorded ({100 * max(missing, 0) / (len(t) + max(missing, 0)):.1f} % lost)"
     )
+    if missing < skipped / 2:
+        note += ": most gaps are late timestamps, not lost samples"
     if not integrated:
         return note
     note += (
-        f": the orientation filters integrate across each through the samples interpolated between its"
-        f" ends, up to {MAX_GAP_S:g} s"
+        f"; the orientation filters integrate across each gap as stamped, through the samples"
+        f" interpolated between its ends, up to {MAX_GAP_S:g} s"
     )
     long_gaps = int(np.sum(steps > MAX_GAP_S + 0.5 * dt_s))
     if long_gaps:
