@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+import numpy as np
 import pytest
 
 from armtrack.cli import demo_cmd, live_cmd
@@ -45,3 +46,16 @@ def test_help_texts_name_the_options(capsys: pytest.CaptureFixture[str]) -> None
     with pytest.raises(SystemExit):
         parser().parse_args(["live", "--help"])
     assert "--scan" in capsys.readouterr().out
+
+
+def test_the_demos_simulated_myos_lose_packets_as_real_ones_do() -> None:
+    """About 2 % per band (``--help`` says "dropped packets"), each band on its own."""
+    src = demo_cmd.demo_source(seed=0, seconds=60.0)
+    times: dict[str, list[float]] = {"upper": [], "forearm": []}
+    for s in src._samples():
+        times[s.sensor].append(s.t_s)
+    for name, t in times.items():
+        steps = np.diff(t)
+        lost = float(np.sum(np.maximum(np.round(steps / 0.02), 1) - 1)) / (len(t) + 1)
+        assert 0.005 < lost < 0.05, (name, lost)
+    assert times["upper"] != times["forearm"]

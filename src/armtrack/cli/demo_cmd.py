@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
 
 from armtrack.cli.errors import UserError
+
+if TYPE_CHECKING:
+    from armtrack.pipeline.live_sources import SimLiveSource
 
 
 def add_server_options(p: argparse.ArgumentParser) -> None:
@@ -52,16 +56,31 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+#: The demo's packet losses per band: single packets, and bursts (mean 5 packets) starting per packet.
+DEMO_DROP_PROB = 0.01
+DEMO_BURST_PROB = 0.002
+
+
+def demo_source(seed: int, seconds: float | None = None) -> SimLiveSource:
+    """The demo's two simulated Myos: the simulator's defaults, plus packets lost as two real bands on
+    one radio lose them (about 2 %: single losses and bursts of 5 on average; the real Myo Data
+    Capture sessions lost 0-17 %)."""
+    from armtrack.pipeline.live_sources import SimLiveSource
+    from armtrack.sources.simulator import SimConfig
+
+    config = SimConfig().with_sensors(drop_prob=DEMO_DROP_PROB, burst_prob=DEMO_BURST_PROB)
+    return SimLiveSource(seed=seed, seconds=seconds, config=config)
+
+
 def run(args: argparse.Namespace) -> int:
     """Serve the app on the simulator until Ctrl-C."""
     check_server_args(args)
     from armtrack.app.main import run_app
-    from armtrack.pipeline.live_sources import SimLiveSource
 
     seed = args.seed
 
     def source() -> SimLiveSource:
-        return SimLiveSource(seed=seed)
+        return demo_source(seed)
 
     source.__name__ = "sim"
     run_app(
