@@ -72,6 +72,17 @@ def periods_from_steps(step_s: FloatArray | float, dt_s: float) -> FloatArray:
     return np.maximum(1.0, np.round(np.asarray(step_s, dtype=float) / dt_s)) * dt_s
 
 
+#: A step longer than this many periods is a gap (one sample lost at least).
+GAP_PERIODS = 1.5
+
+
+def samples_lost(step_s: FloatArray | float, dt_s: float) -> NDArray[np.int64]:
+    """Samples lost in each timestamp step: 0 up to :data:`GAP_PERIODS` periods ``dt_s``, else the
+    whole periods it spans less one (at least one): the live gap counter's and ``process``'s rule."""
+    r = np.asarray(step_s, dtype=float) / dt_s
+    return np.where(r > GAP_PERIODS, np.maximum(np.round(r), 2) - 1, 0).astype(np.int64)
+
+
 def check_period(dt_s: float) -> float:
     """``dt_s`` as a float, or ``ValueError`` if it is not a positive sample period."""
     if not dt_s > 0:

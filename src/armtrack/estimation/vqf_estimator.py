@@ -106,13 +106,9 @@ class VqfEstimator:
         acc = np.ascontiguousarray(np.asarray(acc_m_s2, dtype=float))
         k = 1 if dt_s is None else int(_substeps(periods_from_steps(dt_s, self.dt_s), self.dt_s))
         if k > 1 and self._last is not None:
-            acc_prev, gyr_prev = self._last
-            for j in range(1, k):
-                f = j / k
-                self._vqf.update(
-                    np.ascontiguousarray(gyr_prev + f * (gyr - gyr_prev)),
-                    np.ascontiguousarray(acc_prev + f * (acc - acc_prev)),
-                )
+            acc_in, gyr_in, _ = _fill_gaps(acc[None], gyr[None], np.array([k]), self._last)
+            for j in range(k - 1):  # the rows filled before this sample
+                self._vqf.update(np.ascontiguousarray(gyr_in[j]), np.ascontiguousarray(acc_in[j]))
         self._vqf.update(gyr, acc)
         self._last = (acc.copy(), gyr.copy())
         self.at_rest = bool(self._vqf.getRestDetected())

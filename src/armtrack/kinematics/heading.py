@@ -550,11 +550,15 @@ class OnlineHeadingCorrector(OnlineStage):
         ls = float(np.arctan2(*_cross_dot(b_u, b_f)))
         near = abs(float(hm.wrap(self._grid[best] - ls))) < 2 * (2 * np.pi / GRID_BINS)
         delta = ls if near else float(self._grid[best])
-        self.delta_rad = delta + 2 * np.pi * round((self.delta_rad - delta) / (2 * np.pi))
+        self._start_at(delta + 2 * np.pi * round((self.delta_rad - delta) / (2 * np.pi)))
+        self.started_from_joint_centre = True
+
+    def _start_at(self, delta_rad: float) -> None:
+        """Start (or restart) the filter at heading ``delta_rad`` from a grid: 4 deg, rate unknown."""
+        self.delta_rad = float(delta_rad)
         self._rate = 0.0
         self._P = (float(np.deg2rad(4.0)) ** 2, 0.0, hm.INITIAL_RATE_STD_RAD_S**2)
         self.initialized = True
-        self.started_from_joint_centre = True
 
     def _resolve(self) -> None:
         """Run the offline correction on everything seen so far (causal: past samples only).
@@ -677,10 +681,7 @@ class OnlineHeadingCorrector(OnlineStage):
             best = int(np.argmin(self._cost))
             gap = float(np.min(self._cost[self._far[best]]) - self._cost[best])
             if gap > ONLINE_INIT_GAP:
-                self.initialized = True
-                self.delta_rad = float(self._grid[best])
-                self._rate = 0.0
-                self._P = (float(np.deg2rad(4.0)) ** 2, 0.0, hm.INITIAL_RATE_STD_RAD_S**2)
+                self._start_at(self._grid[best])
             return
         # predict: delta += rate dt; random walks on angle and rate (none at rest)
         self.delta_rad += self._rate * dt

@@ -21,6 +21,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from armtrack.estimation.base import GAP_PERIODS, samples_lost
+
 
 @dataclass
 class ClockAligner:
@@ -70,8 +72,8 @@ class GapCounter:
         lost = 0
         if not math.isnan(self._last_dev_s):
             step = t_dev_s - self._last_dev_s
-            if step > 1.5 * self.period_s:
-                lost = max(1, round(step / self.period_s) - 1)
+            if step > GAP_PERIODS * self.period_s:
+                lost = int(samples_lost(step, self.period_s))
                 self.gaps += 1
                 self.lost_samples += lost
         self._last_dev_s = t_dev_s

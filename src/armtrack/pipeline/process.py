@@ -28,6 +28,7 @@ from armtrack.core.arrays import map_rows, row_norm
 from armtrack.core.quat import quat_from_roll_pitch_yaw, roll_pitch_yaw_from_quat
 from armtrack.core.recording import Recording
 from armtrack.estimation.accelerometer_check import rest_norm_check
+from armtrack.estimation.base import samples_lost
 from armtrack.estimation.report import ReportEstimator, arm_vector, elbow_angle_from_arm_vectors
 from armtrack.estimation.vqf_estimator import MAX_GAP_S, OnboardEstimator, VqfEstimator, offline_orientation
 from armtrack.kinematics.anthropometry import DEFAULT_HEIGHT_M
@@ -347,10 +348,11 @@ def lost_samples_note(t: FloatArray, dt_s: float, integrated: bool = True) -> st
     None without gaps."""
     t = np.asarray(t, dtype=float)
     steps = np.diff(t)
-    gap = steps > 1.5 * dt_s
+    lost = samples_lost(steps, dt_s)
+    gap = lost > 0
     if not gap.any():
         return None
-    skipped = int(np.sum(np.maximum(np.round(steps[gap] / dt_s), 2) - 1))
+    skipped = int(lost.sum())
     missing = round((t[-1] - t[0]) / dt_s) + 1 - len(t)
     i = int(np.argmax(steps))
     note = (
