@@ -177,8 +177,8 @@ def test_the_hinge_filter_starts_from_the_joint_centre_before_its_first_axis_fit
         if corr.initialized and start is None:
             start = i
             assert corr.started_from_joint_centre and corr.from_joint_centre and corr.provisional
-        if corr.axes is not None and first_fit is None:
-            first_fit = i
+        if (corr.axes is not None or corr.hinge_rejections) and first_fit is None:
+            first_fit = i  # the first excited fit (on a pronating arm it may misfit: the joint centre stays)
         if corr.from_joint_centre:
             errs.append(abs(float(heading.hm.wrap(corr.delta_rad - delta_true[i]))))
     assert start is not None and first_fit is not None and start < first_fit

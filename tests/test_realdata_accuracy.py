@@ -46,6 +46,24 @@ def foam():
     return data.load_diodem(False)
 
 
+@pytest.mark.parametrize("mounting", ["rigid", "foam"])
+def test_a_ball_joint_online_takes_the_joint_centres_heading_where_the_hinge_misfits(mounting):
+    """DIODEM seg1-seg2, a ball joint: no hinge or elbow model holds. The online default's hinge re-fits
+    misfit and put the heading 80-150 deg off (36.0 / 99.9 deg over the run, uncorrected VQF 26.9 /
+    15.5); the joint centre rejects them and the heading is its alone (1.69 / 10.94)."""
+    from bench.accuracy import anchors, data, metrics
+
+    tr = data.load_diodem(mounting == "rigid", pairs=data.DIODEM_OTHER_PAIRS)[0]
+    assert tr.name.endswith("s1-s2")
+    q_u0, q_f0 = anchors.vqf_pair(tr)
+    base = metrics.relative_error_deg(tr.t, q_u0, q_f0, tr.q_true_upper, tr.q_true_forearm, tr.valid)
+    q_u, q_f = anchors.armtrack_online_default(tr)
+    err = metrics.relative_error_deg(tr.t, q_u, q_f, tr.q_true_upper, tr.q_true_forearm, tr.valid)
+    assert err < 0.8 * base, f"{tr.name}: online {err:.2f} vs uncorrected {base:.2f} deg"
+    if mounting == "rigid":
+        assert err < 3.0, f"{tr.name}: {err:.2f} deg"
+
+
 @pytest.mark.parametrize("k", [0, 2])
 def test_diodem_online_never_worse_than_uncorrected(rigid, foam, k):
     """The online filter's former failures (rigid s2-s3, foam s4-s5 near-vertical axis): now far better."""

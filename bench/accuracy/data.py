@@ -40,6 +40,9 @@ DIODEM_RATE_HZ = 100.0
 #: Largest IMU-to-optical clock offset searched (s): a few frames of either system.
 SYNC_MAX_S = 0.2
 DIODEM_PAIRS: tuple[tuple[int, int], ...] = ((2, 3), (3, 4), (4, 5))
+#: seg1-seg2, a spherical joint in trial1 (the data README): no hinge or elbow model holds there, so it is
+#: scored apart from the issue's pairs, as a check that the corrections do no harm where their model fails.
+DIODEM_OTHER_PAIRS: tuple[tuple[int, int], ...] = ((1, 2),)
 
 
 @dataclass
@@ -192,8 +195,10 @@ def load_diodem(
     rate_hz: float = DIODEM_RATE_HZ,
     sync: bool = True,
     interval_convention: bool = True,
+    pairs: tuple[tuple[int, int], ...] | None = None,
 ) -> list[PairTrial]:
-    """DIODEM pairs s2-s3, s3-s4, s4-s5 (rigid or foam-mounted IMUs), upsampled to ``rate_hz``.
+    """DIODEM pairs s2-s3, s3-s4, s4-s5 (or ``pairs``; rigid or foam-mounted IMUs), upsampled to
+    ``rate_hz``.
 
     ``sync``: shift the optical truth by the clock offset of :func:`estimate_sync_offset_s` (estimated
     once per IMU file from all five segments; the same for every method scored), plus half a sample
@@ -230,7 +235,7 @@ def load_diodem(
             tau += 0.5 / rate_hz
     t_truth = t + tau
     trials = []
-    for a, b in DIODEM_PAIRS:
+    for a, b in DIODEM_PAIRS if pairs is None else pairs:
         sens = {}
         truth = {}
         valid = (t_truth >= 0) & (t_truth <= t_omc[-1])

@@ -1,7 +1,7 @@
 """Real-data accuracy benchmark: armtrack (offline and online) beside the anchors, run in the same go.
 
     python -m bench.accuracy [--out DIR] [--only diodem|openaxes|broad] [--no-ring] [--no-sync]
-                             [--instant-sync]
+                             [--instant-sync] [--no-other-pairs]
 
 Prints a markdown table per dataset (one row per pair / run, one column per method; deg) and saves a
 bar plot ``accuracy.png`` in ``--out`` (default ``bench/accuracy/out``). Metrics as in
@@ -10,6 +10,8 @@ bar plot ``accuracy.png`` in ``--out`` (default ``bench/accuracy/out``). Metrics
 On DIODEM the report's method (Euler angles, arm vectors) is scored by its arm-vector angle (between
 the two sensors' x axes) against the same angle of the truth; on OpenAXES, whose IMU-to-link alignment
 is unknown, by the joint angle of its relative orientation like every other method (the data README).
+DIODEM's seg1-seg2, a ball joint in trial1, gets a table of its own (``--no-other-pairs`` skips it):
+not one of the issue's pairs, it shows what each correction does where its joint model fails.
 """
 
 from __future__ import annotations
@@ -218,6 +220,12 @@ def main(argv: list[str] | None = None) -> int:
         help="DIODEM: align the truth to gyroscope samples read as instantaneous (the old alignment, "
         "dt/2 earlier than the estimators' interval convention)",
     )
+    ap.add_argument(
+        "--no-other-pairs",
+        dest="other_pairs",
+        action="store_false",
+        help="DIODEM: skip seg1-seg2 (a ball joint in trial1, where no hinge or elbow model holds)",
+    )
     args = ap.parse_args(argv)
     if args.data is not None:
         data.DATA_ROOT = args.data
@@ -238,6 +246,16 @@ def main(argv: list[str] | None = None) -> int:
                 state = "removed" if sync else "kept"
                 title = f"DIODEM {trial}, {label} (100 Hz, optical clock offset {off} ms {state})"
                 results[title] = run_pairs(trials, methods)
+                if args.other_pairs:
+                    other = data.load_diodem(
+                        rigid,
+                        trial,
+                        sync=sync,
+                        interval_convention=not args.instant_sync,
+                        pairs=data.DIODEM_OTHER_PAIRS,
+                    )
+                    title = f"DIODEM {trial}, {label}, seg1-seg2 (a ball joint in trial1: no hinge, no elbow)"
+                    results[title] = run_pairs(other, methods)
     if args.only in (None, "openaxes") and data.openaxes_runs():
         results["OpenAXES (joint-angle error)"] = run_pairs(data.load_openaxes(), methods)
     if args.only in (None, "broad"):

@@ -59,7 +59,12 @@ force seen from both sensors must agree in the world, which needs no axis, and w
 accelerates the elbow enough to make that heading unique it is used, provisionally, until the first
 excited fit re-solves (DIODEM rigid s2-s3 with its IMUs turned on their segments: 140 deg off
 uncorrected until 6.3 s, now right from 5.8 s; the simulator's reaching motions 2-4 s before the first
-fit, within 0.2-3.5 deg). Otherwise the output is uncorrected until that fit. During rests the
+fit, within 0.2-3.5 deg). Otherwise the output is uncorrected until that fit. A re-fit whose hinge
+misfits (:data:`ONLINE_HINGE_MISFIT_RAD`) where the joint centre determines the heading gives way
+to the joint centre alone (:data:`JOINT_CENTRE_CHECK`), re-run every :data:`JC_START_EVERY_S` of
+motion with a drift rate over its window (:func:`_drifting_heading`), until a re-fit fits: a joint
+that is no hinge and no elbow, a ball joint, has no axes to fit (DIODEM seg1-seg2 online 36.0 ->
+1.69 deg rigid, 99.9 -> 10.9 foam; uncorrected 26.9 / 15.5). During rests the
 constraint brings nothing new, so ``delta`` follows the drift model (its rate a rest's,
 :func:`armtrack.kinematics.heading_model.rest_transition`).
 """
@@ -138,11 +143,23 @@ ONLINE_RESTART_STD_RAD = np.deg2rad(2.0)
 #: apply only to confirmed ones.
 ONLINE_AXIS_CONSISTENCY_RAD = 2 * hm.AXIS_NOISE_RAD
 
+#: At a re-solve whose hinge misfits (:data:`ONLINE_HINGE_MISFIT_RAD`), correct from the joint centre
+#: alone where it determines the heading (:meth:`OnlineHeadingCorrector._hinge_rejected`), until a
+#: re-fit that fits the hinge.
+JOINT_CENTRE_CHECK = True
+
 #: Before the first excited axis fit, every this many seconds of motion the filter tries to start from
 #: the joint centre alone (:meth:`OnlineHeadingCorrector._joint_centre_start`): the schedule's spacing.
 JC_START_EVERY_S = 0.5
 #: ... on at most this many seconds of the latest samples (the grid start's memory).
 JC_START_WINDOW_S = ONLINE_GRID_MEMORY_S
+#: The joint centre's heading is fitted with a drift rate over its window once the window's samples
+#: span this many seconds (half the window), else as one constant (:func:`_drifting_heading`). A
+#: constant lags the newest sample by half the window's drift (DIODEM seg1-seg2, corrected from the
+#: joint centre for a minute: 4.96 deg with a constant, 1.69 with the rate); on the few seconds
+#: before a first axis fit the rate is not yet told from the noise (fitted there, the start cost
+#: rigid s4-s5 0.98 -> 1.02 deg and OpenAXES circle-100 1.11 -> 1.16).
+JC_RATE_MIN_SPAN_S = 0.5 * JC_START_WINDOW_S
 
 #: Once started (1 DoF), a re-fit whose median angle between the corrected world directions of its two
 #: axes exceeds this (rad) is compared with the axes in use on the same data (the closer pair is kept):
@@ -150,7 +167,8 @@ JC_START_WINDOW_S = ONLINE_GRID_MEMORY_S
 #: outliers of the hinge model. Measured on DIODEM pairs started 30 s late: fits 23-27 deg off the
 #: joint's axes leave 8-10 deg; fits within 10 deg leave 0.2-4 deg on every recording. Below it no
 #: second solve is paid. Not a gate on the first start: a joint that is no hinge (an elbow with
-#: pronation on ``--joint hinge``) misfits with any axes, and a correction from them beats none.
+#: pronation on ``--joint hinge``) misfits with any axes, and a correction from them beats none;
+#: but where the joint centre determines the heading it is taken instead (:data:`JOINT_CENTRE_CHECK`).
 ONLINE_HINGE_MISFIT_RAD = hm.HUBER_K * hm.AXIS_NOISE_RAD
 
 Axes = HingeAxes | ElbowAxes
@@ -212,6 +230,35 @@ def _cross_dot(b_u: FloatArray, b_f: FloatArray) -> tuple[float, float]:
     cross = float(np.sum(b_f[:, 0] * b_u[:, 1] - b_f[:, 1] * b_u[:, 0]))
     dot = float(np.sum(b_f[:, 0] * b_u[:, 0] + b_f[:, 1] * b_u[:, 1]))
     return cross, dot
+
+
+def _drifting_heading(tau_s: FloatArray, b_u: FloatArray, b_f: FloatArray, delta0: float) -> float:
+    """The heading (rad) at ``tau_s = 0`` of a line ``delta0 + d + rate * tau_s`` fitted to the
+    horizontal parts of ``(N, 3)`` world vectors ``b_u`` and ``b_f`` (``b_f`` turned by the heading
+    should be ``b_u``), ``tau_s`` (N,) seconds before the newest sample (<= 0).
+
+    The 6D headings drift over a window of seconds (0.1-1 deg/s), so one constant heading over it
+    lags the newest sample by half the window's drift. Each sample's angle from ``b_f`` to ``b_u``
+    (about ``delta0``, wrapped) is weighted by the product of the two horizontal lengths (the
+    least-squares weight of a small rotation between them), Huber-reweighted at 2.5 x the weighted
+    spread. Returns ``delta0`` where the window is too short to tell a rate (under 2 s).
+    """
+    if len(tau_s) < 10 or float(np.ptp(tau_s)) < JC_RATE_MIN_SPAN_S:
+        return delta0
+    bu, bf = b_u[:, :2], b_f[:, :2]
+    cross = bf[:, 0] * bu[:, 1] - bf[:, 1] * bu[:, 0]
+    dot = np.sum(bf * bu, axis=1)
+    phi = hm.wrap(np.arctan2(cross, dot) - delta0)
+    w = np.linalg.norm(bu, axis=1) * np.linalg.norm(bf, axis=1)
+    A = np.stack([np.ones_like(tau_s), tau_s], axis=1)
+    x = np.zeros(2)
+    wt = w.copy()
+    for _ in range(5):
+        x = np.linalg.solve((A * wt[:, None]).T @ A, (A * wt[:, None]).T @ phi)
+        r = phi - A @ x
+        sigma = math.sqrt(float(np.sum(w * r * r) / max(float(np.sum(w)), 1e-12)))
+        wt = w * np.minimum(1.0, hm.HUBER_K * sigma / np.maximum(np.abs(r), 1e-12))
+    return float(delta0 + x[0])
 
 
 def _axes_angle(a: Axes, b: Axes) -> float:
@@ -462,6 +509,11 @@ class OnlineHeadingCorrector(OnlineStage):
         #: whether the correction started from the joint centre's acceleration, before any axis fit
         self.started_from_joint_centre = False
         self._jc_due_s = JC_START_EVERY_S
+        #: re-solves whose misfitting hinge gave way to the joint centre (:meth:`_hinge_rejected`):
+        #: ``(s since the first sample, deg between the hinge's heading and the joint centre's)``
+        self.hinge_rejections: list[tuple[float, float]] = []
+        #: seconds of output with the joint centre's heading alone after such a rejection
+        self.joint_centre_s = 0.0
         self._rest = hm.RestTracker()
         self._axes_watch = hm.AxesMoveWatch()
 
@@ -480,6 +532,12 @@ class OnlineHeadingCorrector(OnlineStage):
     def from_joint_centre(self) -> bool:
         """Whether the heading in use is the joint centre's alone (no axis fit excited yet)."""
         return self.initialized and self.started_from_joint_centre and self.axes is None
+
+    @property
+    def hinge_rejected(self) -> bool:
+        """Whether the heading in use is the joint centre's alone because it rejected the hinge's
+        (:meth:`_hinge_rejected`: the motion fits no hinge)."""
+        return self.from_joint_centre and bool(self.hinge_rejections)
 
     # -- causal re-solve over the history: axes (if not given), global heading start, refined axes
     def _collect(self, q_u, q_f, gyr_u, gyr_f, acc_u, acc_f, dt: float) -> None:
@@ -514,28 +572,29 @@ class OnlineHeadingCorrector(OnlineStage):
             hist = hist[-max(10, last) :]
         return tuple(np.array([h[k] for h in hist]) for k in range(6))
 
-    def _joint_centre_start(self) -> None:
-        """Before any axis fit: the heading from the joint centre alone, if the motion determines it.
+    def _joint_centre_grid(self) -> tuple[FloatArray, int, float] | None:
+        """The joint centre's heading costs on the last :data:`JC_START_WINDOW_S` of samples.
 
         The joint centre is one point of both segments, so its specific force seen from either sensor
         (``a + Gamma(r)``, positions from the heading-free fit :func:`estimate_joint_centre`) must agree
         in the world once the forearm's heading is right; only the horizontal part depends on it, and
-        no axis is needed. On the last :data:`JC_START_WINDOW_S` of samples: a grid over the heading of
-        Huber-capped costs at :data:`armtrack.kinematics.heading_model.JOINT_ACC_NOISE_M_S2`, its
-        variance inflated for :data:`armtrack.kinematics.heading_model.CORRELATION_TIME_S` as the
-        constraint's; the heading is taken (provisionally, until the first excited axis fit re-solves)
-        when its minimum is unique by :data:`ONLINE_INIT_GAP` against every heading over 30 deg away,
-        the grid start's rule. Re-run every :data:`JC_START_EVERY_S` of motion until that fit.
+        no axis is needed (any joint with a fixed centre: hinge, elbow or ball). Returns ``(cost, best,
+        delta)``: Huber-capped costs over the heading grid at
+        :data:`armtrack.kinematics.heading_model.JOINT_ACC_NOISE_M_S2`, its variance inflated for
+        :data:`armtrack.kinematics.heading_model.CORRELATION_TIME_S` as the constraint's, the best
+        bin, and the heading (rad): the least-squares one where it lies within 2 bins of the best
+        (the grid's Huber cap can move the minimum off it where a few samples are outliers), else
+        the best bin's. None without accelerometers or motion.
         """
-        _, q_u, q_f, g_u, g_f, acc = self._history_arrays(round(JC_START_WINDOW_S / self.dt_s))
+        t, q_u, q_f, g_u, g_f, acc = self._history_arrays(round(JC_START_WINDOW_S / self.dt_s))
         if not np.isfinite(acc).all():
-            return
+            return None
         moving = moving_mask(g_u, g_f)
         if moving.sum() < 10:
-            return
+            return None
         jc = estimate_joint_centre(acc[:, :3], g_u, acc[:, 3:], g_f, self.dt_s)
         if not np.isfinite(jc.residual_rms_m_s2):
-            return
+            return None
         b_u, b_f = world_joint_forces(q_u, q_f, acc[:, :3], g_u, acc[:, 3:], g_f, jc, self.dt_s, causal=True)
         b_u, b_f = b_u[moving], b_f[moving]
         var = hm.JOINT_ACC_NOISE_M_S2**2 * max(hm.CORRELATION_TIME_S / self.dt_s, 1.0)
@@ -543,15 +602,42 @@ class OnlineHeadingCorrector(OnlineStage):
         ey = b_u[:, 1:2] - (self._sg * b_f[:, 0:1] + self._cg * b_f[:, 1:2])
         cost = np.minimum((ex * ex + ey * ey) / var, hm.HUBER_K**2 * 4).sum(axis=0)
         best = int(np.argmin(cost))
-        if not float(np.min(cost[self._far[best]]) - cost[best]) > ONLINE_INIT_GAP:
-            return
-        # the least-squares heading where it lies near the grid's best (within 2 bins; the grid's
-        # Huber cap can move the minimum off it where a few samples are outliers)
         ls = float(np.arctan2(*_cross_dot(b_u, b_f)))
         near = abs(float(hm.wrap(self._grid[best] - ls))) < 2 * (2 * np.pi / GRID_BINS)
         delta = ls if near else float(self._grid[best])
+        return cost, best, _drifting_heading(t[moving] - t[-1], b_u, b_f, delta)
+
+    def _unique(self, cost: FloatArray, best: int) -> bool:
+        """The grid start's rule: ``best`` beats every heading over 30 deg away by :data:`ONLINE_INIT_GAP`."""
+        return float(np.min(cost[self._far[best]]) - cost[best]) > ONLINE_INIT_GAP
+
+    def _joint_centre_start(self) -> None:
+        """Before any axis fit (or after the joint centre rejected the hinge's heading, :meth:`_resolve`):
+        the heading from the joint centre alone (:meth:`_joint_centre_grid`), if the motion determines
+        it. The heading is taken (provisionally, until an excited axis fit re-solves) when its minimum
+        is unique (:meth:`_unique`). Re-run every :data:`JC_START_EVERY_S` of motion until that fit.
+        """
+        grid = self._joint_centre_grid()
+        if grid is None or not self._unique(grid[0], grid[1]):
+            return
+        delta = grid[2]
         self._start_at(delta + 2 * np.pi * round((self.delta_rad - delta) / (2 * np.pi)))
         self.started_from_joint_centre = True
+
+    def _hinge_rejected(self) -> float | None:
+        """The joint centre's heading (rad) where it determines the heading (:meth:`_unique`), else None.
+
+        Asked only of a re-fit whose hinge misfits (:data:`ONLINE_HINGE_MISFIT_RAD`: more than half
+        the samples would be outliers of the hinge model), whose axes are then not the joint's: the
+        joint centre needs none and holds for any joint with a fixed centre. A joint that is no hinge
+        and no elbow (a ball joint: DIODEM's seg1-seg2, whose hinge re-fits leave their world axes
+        17-26 deg apart and put the heading 80-150 deg off in the first 10-20 s, the joint centre's
+        2.5-11) is so corrected from the joint centre alone.
+        """
+        grid = self._joint_centre_grid()
+        if grid is None or not self._unique(grid[0], grid[1]):
+            return None
+        return grid[2]
 
     def _start_at(self, delta_rad: float) -> None:
         """Start (or restart) the filter at heading ``delta_rad`` from a grid: 4 deg, rate unknown."""
@@ -623,6 +709,24 @@ class OnlineHeadingCorrector(OnlineStage):
             hc = correct_heading_offline(
                 t, q_u, q_f, g_u, g_f, a_u, a_f, axes=flipped, dof=self.dof, refine_axes=False
             )
+        if (
+            JOINT_CENTRE_CHECK
+            and refine
+            and self.dof == 1
+            and a_u is not None
+            and hinge_misfit_rad(q_u, hc) > ONLINE_HINGE_MISFIT_RAD
+            and (jc_delta := self._hinge_rejected()) is not None
+        ):
+            # the hinge misfits and the joint centre determines the heading: the joint is no hinge (a
+            # ball joint); the heading is the joint centre's alone until a re-fit that fits (_collect)
+            gap = hm.heading_gap_rad(float(hc.delta_rad[-1]), jc_delta)
+            self.hinge_rejections.append((self._clock.elapsed_s or 0.0, float(np.rad2deg(gap))))
+            self.axes = None
+            self._start_at(jc_delta + 2 * np.pi * round((self.delta_rad - jc_delta) / (2 * np.pi)))
+            self.started_from_joint_centre = True
+            self._jc_due_s = self._moving * self.dt_s + JC_START_EVERY_S
+            self._cost[:] = 0.0
+            return
         self.axes = hc.axes
         self.carrying_cos = hc.carrying_cos
         if self._given_axes is None and self._next_axis >= len(ONLINE_AXIS_SCHEDULE_S):
@@ -661,6 +765,8 @@ class OnlineHeadingCorrector(OnlineStage):
             j_u, j_f = _axes_vectors(self.axes)
             self._step(qrotate(q_u, j_u), qrotate(q_f, j_f), dt)
         self._clock.mark(self.initialized)
+        if self.hinge_rejected:
+            self.joint_centre_s += dt
         h = 0.5 * self.delta_rad
         return qmult(np.array([math.cos(h), 0.0, 0.0, math.sin(h)]), q_f)
 

@@ -478,7 +478,10 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
     :attr:`axes_moves` the moves the filter in use reported, :attr:`axes_identified` whether the motion
     so far identified the axes in use, :attr:`unidentified_s` seconds of corrected output with axes it
     had not (and :attr:`unidentified_message`, the latest such fit's reason), :attr:`held_s` seconds
-    of output with the heading held.
+    of output with the heading held, :attr:`joint_centre_s` seconds of the hinge filter's output
+    with the joint centre's heading alone, after the joint centre rejected its hinge
+    (:meth:`armtrack.kinematics.heading.OnlineHeadingCorrector._hinge_rejected`: a joint that is no
+    hinge and no elbow).
     """
 
     def __init__(self, dt_s: float) -> None:
@@ -498,6 +501,7 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
         self.unidentified_s = 0.0
         self.unidentified_message = ""
         self.held_s = 0.0
+        self.joint_centre_s = 0.0
         #: whether the output's correction started from the joint centre alone (the hinge filter's,
         #: before any axis fit)
         self.started_from_joint_centre = False
@@ -605,6 +609,8 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
             self.model_s[model] += dt
             if held:
                 self.held_s += dt
+            if self.hinge_rejected:
+                self.joint_centre_s += dt
             if not self.axes_identified:
                 self.unidentified_s += dt
                 self.unidentified_message = self.elbow.axes.message if self.elbow.axes is not None else ""
@@ -626,6 +632,12 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
         """Whether the output is the hinge filter's heading from the joint centre alone, before any
         axis fit (:attr:`armtrack.kinematics.heading.OnlineHeadingCorrector.from_joint_centre`)."""
         return self.model == "hinge" and self.hinge.from_joint_centre
+
+    @property
+    def hinge_rejected(self) -> bool:
+        """Whether the output is the hinge filter's heading from the joint centre alone, after its
+        hinge misfit (:attr:`armtrack.kinematics.heading.OnlineHeadingCorrector.hinge_rejected`)."""
+        return self.model == "hinge" and self.hinge.hinge_rejected
 
     @property
     def provisional(self) -> bool:

@@ -119,6 +119,11 @@ class BackgroundHeadingCorrector:
                 " elbow); until then the heading rests on the guess that bends the elbow least and can be far"
                 " off"
             )
+        if getattr(self.corrector, "hinge_rejected", False):
+            return (
+                "elbow heading: corrected from the joint centre's acceleration alone: the motion fits no"
+                " hinge or elbow axes (is a band loose or off its segment?)"
+            )
         if getattr(self.corrector, "from_joint_centre", False):
             return (
                 "elbow heading: corrected provisionally from the joint centre's acceleration (the"

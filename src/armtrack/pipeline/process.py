@@ -239,6 +239,9 @@ def _correct_heading(
             )
         if isinstance(corr, OnlineElbowOrHingeCorrector) and corr.held_s > 0:
             notes.append(online_held_note(corr.held_s))
+        hinge_filter = corr.hinge if isinstance(corr, OnlineElbowOrHingeCorrector) else corr
+        if corr.joint_centre_s > 0:
+            notes.append(online_joint_centre_note(corr.joint_centre_s, hinge_filter.hinge_rejections))
         if isinstance(corr, OnlineElbowOrHingeCorrector) and corr.model_s["hinge"] > 0:
             notes.append(online_model_note(corr.model_s, corr.switches))
             if corr.model_s["hinge"] > corr.model_s["elbow"]:
@@ -292,6 +295,19 @@ def online_held_note(held_s: float) -> str:
         f"online heading correction: for {held_s:.1f} s the heading was held where it was, as a re-fit"
         " of the elbow's axes did not explain the motion it was fitted on; there the forearm's heading"
         " drifts as its 6D orientation does"
+    )
+
+
+def online_joint_centre_note(joint_centre_s: float, rejections: list[tuple[float, float]]) -> str:
+    """What the user should know when the joint centre rejected the online hinge filter's heading
+    (``rejections``: ``(s since the first sample, deg between the two headings)`` per re-fit)."""
+    first_s, gap_deg = rejections[0]
+    return (
+        f"online heading correction: the joint's accelerations rejected the hinge's heading at"
+        f" {len(rejections)} re-fit(s), first {first_s:.0f} s after the first sample ({gap_deg:.0f} deg"
+        f" apart): the motion fits no hinge (a joint with more freedom, or a band that moved), so for"
+        f" {joint_centre_s:.0f} s the heading came from the joint centre alone, which any joint with a"
+        " fixed centre obeys"
     )
 
 

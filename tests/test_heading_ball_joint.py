@@ -1,0 +1,128 @@
+"""The online hinge filter on a joint that is no hinge and no elbow: a ball joint.
+
+The hinge constraint has no true axes there; its re-fits misfit, and their heading can be far off
+(DIODEM's seg1-seg2, a ball joint: 80-150 deg in the first 10-20 s). The joint centre's specific
+force, seen from both sensors, holds for any joint with a fixed centre; where it determines the heading
+and the hinge's misfits, the filter corrects from the joint centre alone
+(:meth:`armtrack.kinematics.heading.OnlineHeadingCorrector._hinge_rejected`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from armtrack.core.quat import heading_quat, qconj, qmult, qrotate, quat_from_rotvec
+from armtrack.kinematics import heading
+from armtrack.kinematics.joint_model import OnlineElbowOrHingeCorrector
+from test_heading_synth import body_rates, rel_error_deg
+
+G_WORLD = np.array([0.0, 0.0, -9.81])
+
+
+@dataclass
+class Ball:
+    t: np.ndarray
+    q_u_true: np.ndarray
+    q_f_true: np.ndarray
+    args: tuple[np.ndarray, ...]  # 6D q_u, q_f (heading drift), gyr_u, gyr_f, acc_u, acc_f
+
+
+def _wander(rng: np.random.Generator, t: np.ndarray, amp: float, freqs=(0.23, 0.47, 0.71)) -> np.ndarray:
+    """(N, 3) rotation vectors: per axis a sum of sinusoids of random frequency scale and phase."""
+    rv = np.zeros((len(t), 3))
+    for k in range(3):
+        for f in freqs:
+            rv[:, k] += (
+                amp / len(freqs) * np.sin(2 * np.pi * f * rng.uniform(0.7, 1.3) * t + rng.uniform(0, 6.3))
+            )
+    return rv
+
+
+def ball_pair(seed: int, seconds: float = 30.0, dt: float = 0.02) -> Ball:
+    """Upper segment turning about a fixed shoulder; the forearm on a ball joint at its end, turning
+    about all three axes relative to it (0.9 rad per axis). Sensors off the joint centre on both
+    segments; exact rates and specific forces; each 6D orientation with its own heading drift."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, seconds, dt)
+    q_u = qmult(quat_from_rotvec(rng.normal(size=3)), quat_from_rotvec(_wander(rng, t, 0.8)))
+    q_uf = qmult(quat_from_rotvec(rng.normal(size=3)), quat_from_rotvec(_wander(rng, t, 0.9)))
+    q_f = qmult(q_u, q_uf)
+    joint = qrotate(q_u, np.array([0.0, 0.0, -0.30]))  # the joint centre, shoulder at the origin
+    p_u = qrotate(q_u, np.array([0.03, 0.04, -0.15]))
+    p_f = joint + qrotate(q_f, np.array([-0.02, 0.03, 0.12]))
+
+    def specific_force(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+        a = np.gradient(np.gradient(p, dt, axis=0), dt, axis=0)
+        return qrotate(qconj(q), a - G_WORLD)
+
+    d_u = rng.uniform(-np.pi, np.pi) + np.deg2rad(0.5) * t
+    d_f = rng.uniform(-np.pi, np.pi) - np.deg2rad(0.5) * t
+    args = (
+        qmult(heading_quat(d_u), q_u),
+        qmult(heading_quat(d_f), q_f),
+        body_rates(q_u, dt),
+        body_rates(q_f, dt),
+        specific_force(p_u, q_u),
+        specific_force(p_f, q_f),
+    )
+    return Ball(t, q_u, q_f, args)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_joint_centre_corrects_a_ball_joint_whose_hinge_fits_misfit(seed, monkeypatch):
+    b = ball_pair(seed)
+    dt = float(b.t[1] - b.t[0])
+    late = b.t > 10.0
+
+    def run(check: bool) -> tuple[heading.OnlineHeadingCorrector, np.ndarray]:
+        monkeypatch.setattr(heading, "JOINT_CENTRE_CHECK", check)
+        corr = heading.OnlineHeadingCorrector(dt, dof=1)
+        q_f = corr.process(*b.args)
+        return corr, rel_error_deg(b.args[0], q_f, b.q_u_true, b.q_f_true)
+
+    corr, err = run(True)
+    assert corr.hinge_rejections, "the joint centre rejected no hinge re-fit"
+    assert float(np.mean(err[late])) < 3.0, f"seed {seed}: {np.mean(err[late]):.1f} deg"
+    _, err_hinge = run(False)
+    # the premise: the hinge's own heading is off on this joint (measured 5.6-8.3 deg, against 0.2-0.3)
+    assert float(np.mean(err_hinge[late])) > max(4.0, 4 * float(np.mean(err[late])))
+
+
+def test_the_online_default_follows_the_joint_centre_on_a_ball_joint_and_the_live_status_says_so():
+    from armtrack.pipeline.live_heading import BackgroundHeadingCorrector
+
+    b = ball_pair(3)
+    dt = float(b.t[1] - b.t[0])
+    bg = BackgroundHeadingCorrector(dt)
+    try:
+        corr = bg.corrector
+        assert isinstance(corr, OnlineElbowOrHingeCorrector)
+        q_f = corr.process(*b.args)
+        err = rel_error_deg(b.args[0], q_f, b.q_u_true, b.q_f_true)
+        assert corr.hinge.hinge_rejections and corr.hinge_rejected
+        assert corr.joint_centre_s > 20.0
+        assert float(np.mean(err[b.t > 10.0])) < 3.0, f"{np.mean(err[b.t > 10.0]):.1f} deg"
+        bg.initialized = True
+        assert "joint centre's acceleration alone" in bg.status
+    finally:
+        bg.close()
+
+
+def test_process_online_notes_that_the_joint_centre_rejected_the_hinge():
+    from armtrack.core.recording import Recording, SensorData
+    from armtrack.pipeline.process import process_recording
+
+    b = ball_pair(4, seconds=30.0, dt=0.02)
+    _, _, gyr_u, gyr_f, acc_u, acc_f = b.args
+    rec = Recording(
+        t=b.t,
+        sensors={"upper": SensorData(acc_u, gyr_u, None), "forearm": SensorData(acc_f, gyr_f, None)},
+        meta={"rate_hz": "50"},
+    )
+    notes = process_recording(rec, online=True).notes
+    said = [n for n in notes if "rejected the hinge's heading" in n]
+    assert len(said) == 1, notes
+    assert "from the joint centre alone" in said[0]
