@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from armtrack.core.quat import heading_quat, qconj, qmult, qrotate, quat_from_rotvec
 from armtrack.kinematics import heading
@@ -126,3 +128,29 @@ def test_process_online_notes_that_the_joint_centre_rejected_the_hinge():
     said = [n for n in notes if "rejected the hinge's heading" in n]
     assert len(said) == 1, notes
     assert "from the joint centre alone" in said[0]
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    d0=st.floats(-3.0, 3.0),
+    rate_deg_s=st.floats(-1.5, 1.5),
+    seed=st.integers(0, 2**31 - 1),
+)
+def test_the_drifting_heading_is_the_lines_value_at_the_newest_sample(d0, rate_deg_s, seed):
+    """World vectors turned by a heading that drifts linearly over a 20 s window (with 5 % outliers):
+    the fit gives the heading at the newest sample, where one constant would lag by half the drift."""
+    rng = np.random.default_rng(seed)
+    tau = np.linspace(-20.0, 0.0, 1001)
+    b_f = np.column_stack([rng.normal(0, 2.0, (len(tau), 2)), np.full(len(tau), 9.81)])
+    delta = d0 + np.deg2rad(rate_deg_s) * tau
+    c, s = np.cos(delta), np.sin(delta)
+    b_u = np.column_stack([c * b_f[:, 0] - s * b_f[:, 1], s * b_f[:, 0] + c * b_f[:, 1], b_f[:, 2]])
+    b_u[:, :2] += rng.normal(0, 0.05, (len(tau), 2))
+    out = rng.random(len(tau)) < 0.05
+    b_u[out, :2] = rng.normal(0, 2.0, (int(out.sum()), 2))
+    start = d0 - np.deg2rad(rate_deg_s) * 10.0 + 0.05  # the window's mean heading, a little off
+    got = heading._drifting_heading(tau, b_u, b_f, start)
+    assert abs(float(heading.hm.wrap(got - d0))) < np.deg2rad(0.3)
+    # under half a window, no rate: the start is returned as given
+    short = tau > -5.0
+    assert heading._drifting_heading(tau[short], b_u[short], b_f[short], start) == start

@@ -153,12 +153,13 @@ JOINT_CENTRE_CHECK = True
 JC_START_EVERY_S = 0.5
 #: ... on at most this many seconds of the latest samples (the grid start's memory).
 JC_START_WINDOW_S = ONLINE_GRID_MEMORY_S
-#: The joint centre's heading is fitted with a drift rate over its window once the window's samples
-#: span this many seconds (half the window), else as one constant (:func:`_drifting_heading`). A
-#: constant lags the newest sample by half the window's drift (DIODEM seg1-seg2, corrected from the
-#: joint centre for a minute: 4.96 deg with a constant, 1.69 with the rate); on the few seconds
-#: before a first axis fit the rate is not yet told from the noise (fitted there, the start cost
-#: rigid s4-s5 0.98 -> 1.02 deg and OpenAXES circle-100 1.11 -> 1.16).
+#: After a misfitting hinge re-fit gave way to the joint centre (:data:`JOINT_CENTRE_CHECK`), its heading
+#: is fitted with a drift rate over its window once the window's samples span this many seconds (half
+#: the window), else as one constant (:func:`_drifting_heading`): the joint centre is then the heading's
+#: only source for as long as no hinge fits, and a constant lags the newest sample by half the window's
+#: drift (DIODEM seg1-seg2: 4.96 deg with a constant, 1.69 with the rate). The start before a first
+#: axis fit keeps the constant: fitted there too, the rate cost rigid s4-s5 0.98 -> 1.02 deg, OpenAXES
+#: circle-100 1.11 -> 1.16 and, played backwards (its hinge never starts), 1.20 -> 1.34.
 JC_RATE_MIN_SPAN_S = 0.5 * JC_START_WINDOW_S
 
 #: Once started (1 DoF), a re-fit whose median angle between the corrected world directions of its two
@@ -240,8 +241,9 @@ def _drifting_heading(tau_s: FloatArray, b_u: FloatArray, b_f: FloatArray, delta
     The 6D headings drift over a window of seconds (0.1-1 deg/s), so one constant heading over it
     lags the newest sample by half the window's drift. Each sample's angle from ``b_f`` to ``b_u``
     (about ``delta0``, wrapped) is weighted by the product of the two horizontal lengths (the
-    least-squares weight of a small rotation between them), Huber-reweighted at 2.5 x the weighted
-    spread. Returns ``delta0`` where the window is too short to tell a rate (under 2 s).
+    least-squares weight of a small rotation between them), Huber-reweighted at
+    :data:`armtrack.kinematics.heading_model.HUBER_K` x the residuals' robust spread (the median
+    absolute deviation of the weighted residuals). Returns ``delta0`` where the window spans under :data:`JC_RATE_MIN_SPAN_S`.
     """
     if len(tau_s) < 10 or float(np.ptp(tau_s)) < JC_RATE_MIN_SPAN_S:
         return delta0
@@ -251,13 +253,12 @@ def _drifting_heading(tau_s: FloatArray, b_u: FloatArray, b_f: FloatArray, delta
     phi = hm.wrap(np.arctan2(cross, dot) - delta0)
     w = np.linalg.norm(bu, axis=1) * np.linalg.norm(bf, axis=1)
     A = np.stack([np.ones_like(tau_s), tau_s], axis=1)
-    x = np.zeros(2)
     wt = w.copy()
     for _ in range(5):
         x = np.linalg.solve((A * wt[:, None]).T @ A, (A * wt[:, None]).T @ phi)
-        r = phi - A @ x
-        sigma = math.sqrt(float(np.sum(w * r * r) / max(float(np.sum(w)), 1e-12)))
-        wt = w * np.minimum(1.0, hm.HUBER_K * sigma / np.maximum(np.abs(r), 1e-12))
+        z = np.abs(phi - A @ x) * np.sqrt(w)  # residuals in units of their own spread
+        s = 1.4826 * float(np.median(z))  # robust to the outliers the Huber weights are for
+        wt = w * np.minimum(1.0, hm.HUBER_K * s / np.maximum(z, 1e-12))
     return float(delta0 + x[0])
 
 
@@ -572,7 +573,7 @@ class OnlineHeadingCorrector(OnlineStage):
             hist = hist[-max(10, last) :]
         return tuple(np.array([h[k] for h in hist]) for k in range(6))
 
-    def _joint_centre_grid(self) -> tuple[FloatArray, int, float] | None:
+    def _joint_centre_grid(self, drift: bool = False) -> tuple[FloatArray, int, float] | None:
         """The joint centre's heading costs on the last :data:`JC_START_WINDOW_S` of samples.
 
         The joint centre is one point of both segments, so its specific force seen from either sensor
@@ -584,7 +585,8 @@ class OnlineHeadingCorrector(OnlineStage):
         :data:`armtrack.kinematics.heading_model.CORRELATION_TIME_S` as the constraint's, the best
         bin, and the heading (rad): the least-squares one where it lies within 2 bins of the best
         (the grid's Huber cap can move the minimum off it where a few samples are outliers), else
-        the best bin's. None without accelerometers or motion.
+        the best bin's; with ``drift``, at the newest sample of a line with the heading's drift rate
+        (:func:`_drifting_heading`). None without accelerometers or motion.
         """
         t, q_u, q_f, g_u, g_f, acc = self._history_arrays(round(JC_START_WINDOW_S / self.dt_s))
         if not np.isfinite(acc).all():
@@ -605,7 +607,9 @@ class OnlineHeadingCorrector(OnlineStage):
         ls = float(np.arctan2(*_cross_dot(b_u, b_f)))
         near = abs(float(hm.wrap(self._grid[best] - ls))) < 2 * (2 * np.pi / GRID_BINS)
         delta = ls if near else float(self._grid[best])
-        return cost, best, _drifting_heading(t[moving] - t[-1], b_u, b_f, delta)
+        if drift:
+            delta = _drifting_heading(t[moving] - t[-1], b_u, b_f, delta)
+        return cost, best, delta
 
     def _unique(self, cost: FloatArray, best: int) -> bool:
         """The grid start's rule: ``best`` beats every heading over 30 deg away by :data:`ONLINE_INIT_GAP`."""
@@ -617,7 +621,7 @@ class OnlineHeadingCorrector(OnlineStage):
         it. The heading is taken (provisionally, until an excited axis fit re-solves) when its minimum
         is unique (:meth:`_unique`). Re-run every :data:`JC_START_EVERY_S` of motion until that fit.
         """
-        grid = self._joint_centre_grid()
+        grid = self._joint_centre_grid(drift=bool(self.hinge_rejections))
         if grid is None or not self._unique(grid[0], grid[1]):
             return
         delta = grid[2]
@@ -634,7 +638,7 @@ class OnlineHeadingCorrector(OnlineStage):
         17-26 deg apart and put the heading 80-150 deg off in the first 10-20 s, the joint centre's
         2.5-11) is so corrected from the joint centre alone.
         """
-        grid = self._joint_centre_grid()
+        grid = self._joint_centre_grid(drift=True)
         if grid is None or not self._unique(grid[0], grid[1]):
             return None
         return grid[2]
