@@ -4,7 +4,7 @@ The hinge constraint has no true axes there; its re-fits misfit, and their headi
 (DIODEM's seg1-seg2, a ball joint: 80-150 deg in the first 10-20 s). The joint centre's specific
 force, seen from both sensors, holds for any joint with a fixed centre; where it determines the heading
 and the hinge's misfits, the filter corrects from the joint centre alone
-(:meth:`armtrack.kinematics.heading.OnlineHeadingCorrector._hinge_rejected`).
+(:meth:`armtrack.kinematics.heading.OnlineHeadingCorrector._joint_centre_instead`).
 """
 
 from __future__ import annotations
@@ -86,7 +86,7 @@ def test_the_joint_centre_corrects_a_ball_joint_whose_hinge_fits_misfit(seed, mo
         return corr, rel_error_deg(b.args[0], q_f, b.q_u_true, b.q_f_true)
 
     corr, err = run(True)
-    assert corr.hinge_rejections, "the joint centre rejected no hinge re-fit"
+    assert corr.hinge_rejections, "no misfitting hinge re-fit gave way to the joint centre"
     assert float(np.mean(err[late])) < 3.0, f"seed {seed}: {np.mean(err[late]):.1f} deg"
     _, err_hinge = run(False)
     # the premise: the hinge's own heading is off on this joint (measured 5.6-8.3 deg, against 0.2-0.3)
@@ -113,7 +113,7 @@ def test_the_online_default_follows_the_joint_centre_on_a_ball_joint_and_the_liv
         bg.close()
 
 
-def test_process_online_notes_that_the_joint_centre_rejected_the_hinge():
+def test_process_online_notes_that_the_joint_centre_set_the_heading():
     from armtrack.core.recording import Recording, SensorData
     from armtrack.pipeline.process import process_recording
 
@@ -125,9 +125,9 @@ def test_process_online_notes_that_the_joint_centre_rejected_the_hinge():
         meta={"rate_hz": "50"},
     )
     notes = process_recording(rec, online=True).notes
-    said = [n for n in notes if "rejected the hinge's heading" in n]
+    said = [n for n in notes if "did not fit the motion" in n]
     assert len(said) == 1, notes
-    assert "from the joint centre alone" in said[0]
+    assert "the heading came from the joint centre's acceleration alone" in said[0]
 
 
 @settings(max_examples=40, deadline=None)

@@ -64,7 +64,7 @@ misfits (:data:`ONLINE_HINGE_MISFIT_RAD`) where the joint centre determines the 
 to the joint centre alone (:data:`JOINT_CENTRE_CHECK`), re-run every :data:`JC_START_EVERY_S` of
 motion with a drift rate over its window (:func:`_drifting_heading`), until a re-fit fits: a joint
 that is no hinge and no elbow, a ball joint, has no axes to fit (DIODEM seg1-seg2 online 36.0 ->
-1.69 deg rigid, 99.9 -> 10.9 foam; uncorrected 26.9 / 15.5). During rests the
+1.68 deg rigid, 99.9 -> 10.3 foam; uncorrected 26.9 / 15.5). During rests the
 constraint brings nothing new, so ``delta`` follows the drift model (its rate a rest's,
 :func:`armtrack.kinematics.heading_model.rest_transition`).
 """
@@ -144,7 +144,7 @@ ONLINE_RESTART_STD_RAD = np.deg2rad(2.0)
 ONLINE_AXIS_CONSISTENCY_RAD = 2 * hm.AXIS_NOISE_RAD
 
 #: At a re-solve whose hinge misfits (:data:`ONLINE_HINGE_MISFIT_RAD`), correct from the joint centre
-#: alone where it determines the heading (:meth:`OnlineHeadingCorrector._hinge_rejected`), until a
+#: alone where it determines the heading (:meth:`OnlineHeadingCorrector._joint_centre_instead`), until a
 #: re-fit that fits the hinge.
 JOINT_CENTRE_CHECK = True
 
@@ -157,7 +157,7 @@ JC_START_WINDOW_S = ONLINE_GRID_MEMORY_S
 #: is fitted with a drift rate over its window once the window's samples span this many seconds (half
 #: the window), else as one constant (:func:`_drifting_heading`): the joint centre is then the heading's
 #: only source for as long as no hinge fits, and a constant lags the newest sample by half the window's
-#: drift (DIODEM seg1-seg2: 4.96 deg with a constant, 1.69 with the rate). The start before a first
+#: drift (DIODEM seg1-seg2: 4.96 deg with a constant, 1.68 with the rate). The start before a first
 #: axis fit keeps the constant: fitted there too, the rate cost rigid s4-s5 0.98 -> 1.02 deg, OpenAXES
 #: circle-100 1.11 -> 1.16 and, played backwards (its hinge never starts), 1.20 -> 1.34.
 JC_RATE_MIN_SPAN_S = 0.5 * JC_START_WINDOW_S
@@ -243,7 +243,8 @@ def _drifting_heading(tau_s: FloatArray, b_u: FloatArray, b_f: FloatArray, delta
     (about ``delta0``, wrapped) is weighted by the product of the two horizontal lengths (the
     least-squares weight of a small rotation between them), Huber-reweighted at
     :data:`armtrack.kinematics.heading_model.HUBER_K` x the residuals' robust spread (the median
-    absolute deviation of the weighted residuals). Returns ``delta0`` where the window spans under :data:`JC_RATE_MIN_SPAN_S`.
+    absolute deviation of the weighted residuals). Returns ``delta0`` where the window spans under
+    :data:`JC_RATE_MIN_SPAN_S`.
     """
     if len(tau_s) < 10 or float(np.ptp(tau_s)) < JC_RATE_MIN_SPAN_S:
         return delta0
@@ -510,7 +511,7 @@ class OnlineHeadingCorrector(OnlineStage):
         #: whether the correction started from the joint centre's acceleration, before any axis fit
         self.started_from_joint_centre = False
         self._jc_due_s = JC_START_EVERY_S
-        #: re-solves whose misfitting hinge gave way to the joint centre (:meth:`_hinge_rejected`):
+        #: re-solves whose misfitting hinge gave way to the joint centre (:meth:`_joint_centre_instead`):
         #: ``(s since the first sample, deg between the hinge's heading and the joint centre's)``
         self.hinge_rejections: list[tuple[float, float]] = []
         #: seconds of output with the joint centre's heading alone after such a rejection
@@ -536,8 +537,8 @@ class OnlineHeadingCorrector(OnlineStage):
 
     @property
     def hinge_rejected(self) -> bool:
-        """Whether the heading in use is the joint centre's alone because it rejected the hinge's
-        (:meth:`_hinge_rejected`: the motion fits no hinge)."""
+        """Whether the heading in use is the joint centre's alone because the hinge's re-fits misfit
+        (:meth:`_joint_centre_instead`: the motion fits no hinge)."""
         return self.from_joint_centre and bool(self.hinge_rejections)
 
     # -- causal re-solve over the history: axes (if not given), global heading start, refined axes
@@ -616,7 +617,7 @@ class OnlineHeadingCorrector(OnlineStage):
         return float(np.min(cost[self._far[best]]) - cost[best]) > ONLINE_INIT_GAP
 
     def _joint_centre_start(self) -> None:
-        """Before any axis fit (or after the joint centre rejected the hinge's heading, :meth:`_resolve`):
+        """Before any axis fit (or after a re-fit whose hinge misfit, :meth:`_joint_centre_instead`):
         the heading from the joint centre alone (:meth:`_joint_centre_grid`), if the motion determines
         it. The heading is taken (provisionally, until an excited axis fit re-solves) when its minimum
         is unique (:meth:`_unique`). Re-run every :data:`JC_START_EVERY_S` of motion until that fit.
@@ -628,7 +629,7 @@ class OnlineHeadingCorrector(OnlineStage):
         self._start_at(delta + 2 * np.pi * round((self.delta_rad - delta) / (2 * np.pi)))
         self.started_from_joint_centre = True
 
-    def _hinge_rejected(self) -> float | None:
+    def _joint_centre_instead(self) -> float | None:
         """The joint centre's heading (rad) where it determines the heading (:meth:`_unique`), else None.
 
         Asked only of a re-fit whose hinge misfits (:data:`ONLINE_HINGE_MISFIT_RAD`: more than half
@@ -719,7 +720,7 @@ class OnlineHeadingCorrector(OnlineStage):
             and self.dof == 1
             and a_u is not None
             and hinge_misfit_rad(q_u, hc) > ONLINE_HINGE_MISFIT_RAD
-            and (jc_delta := self._hinge_rejected()) is not None
+            and (jc_delta := self._joint_centre_instead()) is not None
         ):
             # the hinge misfits and the joint centre determines the heading: the joint is no hinge (a
             # ball joint); the heading is the joint centre's alone until a re-fit that fits (_collect)

@@ -479,9 +479,9 @@ class OnlineElbowOrHingeCorrector(OnlineStage):
     so far identified the axes in use, :attr:`unidentified_s` seconds of corrected output with axes it
     had not (and :attr:`unidentified_message`, the latest such fit's reason), :attr:`held_s` seconds
     of output with the heading held, :attr:`joint_centre_s` seconds of the hinge filter's output
-    with the joint centre's heading alone, after the joint centre rejected its hinge
-    (:meth:`armtrack.kinematics.heading.OnlineHeadingCorrector._hinge_rejected`: a joint that is no
-    hinge and no elbow).
+    with the joint centre's heading alone, after its hinge re-fits misfit
+    (:meth:`armtrack.kinematics.heading.OnlineHeadingCorrector._joint_centre_instead`: a joint that
+    is no hinge and no elbow).
     """
 
     def __init__(self, dt_s: float) -> None:

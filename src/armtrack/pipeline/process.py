@@ -299,15 +299,16 @@ def online_held_note(held_s: float) -> str:
 
 
 def online_joint_centre_note(joint_centre_s: float, rejections: list[tuple[float, float]]) -> str:
-    """What the user should know when the joint centre rejected the online hinge filter's heading
-    (``rejections``: ``(s since the first sample, deg between the two headings)`` per re-fit)."""
+    """What the user should know when re-fits of the online hinge filter's axes misfit and the joint
+    centre set the heading instead (``rejections``: ``(s since the first sample, deg between the two
+    headings)`` per such re-fit)."""
     first_s, gap_deg = rejections[0]
     return (
-        f"online heading correction: the joint's accelerations rejected the hinge's heading at"
-        f" {len(rejections)} re-fit(s), first {first_s:.0f} s after the first sample ({gap_deg:.0f} deg"
-        f" apart): the motion fits no hinge (a joint with more freedom, or a band that moved), so for"
-        f" {joint_centre_s:.0f} s the heading came from the joint centre alone, which any joint with a"
-        " fixed centre obeys"
+        f"online heading correction: {len(rejections)} re-fit(s) of the joint's axes did not fit the"
+        f" motion (the first {first_s:.0f} s after the first sample, its heading {gap_deg:.0f} deg from"
+        f" the joint centre's), so for {joint_centre_s:.0f} s the heading came from the joint centre's"
+        " acceleration alone, which any joint with a fixed centre obeys: the joint moved as no hinge"
+        " (more freedom than a hinge, or a band that moved)"
     )
 
 
