@@ -79,6 +79,48 @@ def test_angular_acceleration_causal_uses_only_the_past():
     np.testing.assert_allclose(angular_acceleration(w2, 0.1, causal=True)[:6], a[:6])
 
 
+@settings(max_examples=40, deadline=None)
+@given(
+    slope=st.lists(st.floats(-5.0, 5.0), min_size=3, max_size=3),
+    seed=st.integers(0, 2**31 - 1),
+    causal=st.booleans(),
+)
+def test_angular_acceleration_over_the_sample_times_spans_lost_samples(slope, seed, causal):
+    """A rate rising linearly in time, 10 % of its samples lost: over the sample times every
+    difference is the slope, across the gaps too; with the nominal step those across a gap are k
+    times too large."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(200) * 0.02
+    keep = rng.random(200) > 0.1
+    keep[:2] = keep[-2:] = True
+    t = t[keep]
+    w = np.asarray(slope)[None, :] * t[:, None] + 0.3
+    got = angular_acceleration(w, 0.02, causal=causal, t_s=t)
+    np.testing.assert_allclose(got[1:], np.broadcast_to(slope, got[1:].shape), atol=1e-9)
+    try:
+        angular_acceleration(w, 0.02, t_s=t[::-1])
+    except ValueError as e:
+        assert "t_s must increase" in str(e)
+    else:
+        raise AssertionError("decreasing times not reported")
+
+
+def test_the_joint_centre_fit_over_sample_times_ignores_lost_samples():
+    """The spherical joint with 10 % of its samples lost: fitted over the sample times, the joint
+    centre is where it is with all samples."""
+    r_u, r_f = np.array([0.02, -0.03, 0.25]), np.array([-0.01, 0.04, -0.18])
+    t, _q_u, _q_f, a_u, w_u, a_f, w_f, dt = _chain(3, r_u, r_f)
+    keep = np.random.default_rng(1).random(len(t)) > 0.1
+    args = (a_u[keep], w_u[keep], a_f[keep], w_f[keep], dt)
+    jc = estimate_joint_centre(*args, t_s=t[keep])
+    assert np.linalg.norm(jc.r_upper - r_u) < 0.001, jc
+    assert np.linalg.norm(jc.r_forearm - r_f) < 0.001, jc
+    assert jc.residual_rms_m_s2 < 0.1, jc  # measured 0.016 (all samples: 0.002)
+    # the premise: over the nominal step the differences across the gaps are wrong (measured: 0.88
+    # m/s^2 rms, positions 1-5 mm off)
+    assert estimate_joint_centre(*args).residual_rms_m_s2 > 0.3
+
+
 def test_recovers_the_joint_centre_of_a_spherical_joint():
     r_u, r_f = np.array([0.02, -0.03, 0.25]), np.array([-0.01, 0.04, -0.18])
     _t, q_u, q_f, a_u, w_u, a_f, w_f, dt = _chain(3, r_u, r_f)

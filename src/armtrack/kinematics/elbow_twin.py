@@ -196,7 +196,7 @@ def hypothesis_costs(
     by_range = 0
     if bands_along_limb(j1, j2):
         by_range = range_verdict(float(t[cand[-1]] - t[cand[0]]), q_u[cand], q_f[cand], delta[cand], j1)
-    jc = estimate_joint_centre(acc_u, gyr_u, acc_f, gyr_f, median_step(t), candidates=cand)
+    jc = estimate_joint_centre(acc_u, gyr_u, acc_f, gyr_f, median_step(t), candidates=cand, t_s=t)
     if not np.isfinite(jc.residual_rms_m_s2):
         return TwinCosts(g_keep, g_twin, nan, nan, by_range=by_range)
     b_u = qrotate(q_u[sel], _joint_acc(acc_u, gyr_u, t, jc.r_upper, sel))

@@ -147,6 +147,7 @@ ONLINE_AXIS_CONSISTENCY_RAD = 2 * hm.AXIS_NOISE_RAD
 #: alone where it determines the heading (:meth:`OnlineHeadingCorrector._joint_centre_instead`), until a
 #: re-fit that fits the hinge.
 JOINT_CENTRE_CHECK = True
+_MOVING_MISFIT = True
 
 #: Before the first excited axis fit, every this many seconds of motion the filter tries to start from
 #: the joint centre alone (:meth:`OnlineHeadingCorrector._joint_centre_start`): the schedule's spacing.
@@ -211,18 +212,27 @@ def _estimate_axes(dof, gyr_u, gyr_f, q_u, q_f, acc_u, acc_f, dt):
     return estimate_elbow_axes(gyr_u, gyr_f, q_u, q_f, acc_u, acc_f, dt_s=dt)
 
 
-def hinge_misfit_rad(q_world_from_upper: FloatArray, hc: HeadingCorrection) -> float:
-    """Median angle (rad) between ``q_u j_u`` and the corrected ``q_f j_f`` (0 for ``dof=2``).
+def hinge_misfit_rad(
+    q_world_from_upper: FloatArray, hc: HeadingCorrection, moving: NDArray[np.bool_] | None = None
+) -> float:
+    """Median angle (rad) between ``q_u j_u`` and the corrected ``q_f j_f`` (0 for ``dof=2``), over
+    the ``moving`` samples where given (at least 10), else all.
 
     For a hinge both are one physical axis; what is left after the heading correction is the axes'
-    and the inclinations' error (a few degrees). Much more says the axes are not the joint's.
+    and the inclinations' error (a few degrees). Much more says the axes are not the joint's. Only
+    motion tests that: the axes refined on a history with a long rest fit the rest's one relative
+    orientation whatever the joint (DIODEM's ball joint with a 30 s rest: a re-fit 166 deg off passed
+    with the median over every sample).
     """
     if hc.dof != 1:
         return 0.0
     j_u, j_f = _axes_vectors(hc.axes)
     a_u = qrotate(q_world_from_upper, j_u)
     a_f = qrotate(hc.q_world_from_forearm, j_f)
-    return float(np.median(np.arccos(np.clip(np.sum(a_u * a_f, axis=1), -1.0, 1.0))))
+    ang = np.arccos(np.clip(np.sum(a_u * a_f, axis=1), -1.0, 1.0))
+    if moving is not None and int(np.count_nonzero(moving)) >= 10:
+        ang = ang[moving]
+    return float(np.median(ang))
 
 
 def _cross_dot(b_u: FloatArray, b_f: FloatArray) -> tuple[float, float]:
@@ -282,9 +292,9 @@ def _joint_acc_rows(dof, t, q_u, q_f, gyr_u, gyr_f, acc_u, acc_f, dt, j_u, j_f, 
     n = len(t)
     acc_u = _check("acc_upper", acc_u, n, 3)
     acc_f = _check("acc_forearm", acc_f, n, 3)
-    jc = estimate_joint_centre(acc_u, gyr_u, acc_f, gyr_f, dt, j_u, j_f)
+    jc = estimate_joint_centre(acc_u, gyr_u, acc_f, gyr_f, dt, j_u, j_f, t_s=t)
     scale = hm.AXIS_NOISE_RAD / hm.JOINT_ACC_NOISE_M_S2
-    b_u, b_f = world_joint_forces(q_u, q_f, acc_u, gyr_u, acc_f, gyr_f, jc, dt, causal=causal)
+    b_u, b_f = world_joint_forces(q_u, q_f, acc_u, gyr_u, acc_f, gyr_f, jc, dt, causal=causal, t_s=t)
     return b_u * scale, b_f * scale
 
 
@@ -595,10 +605,12 @@ class OnlineHeadingCorrector(OnlineStage):
         moving = moving_mask(g_u, g_f)
         if moving.sum() < 10:
             return None
-        jc = estimate_joint_centre(acc[:, :3], g_u, acc[:, 3:], g_f, self.dt_s)
+        jc = estimate_joint_centre(acc[:, :3], g_u, acc[:, 3:], g_f, self.dt_s, t_s=t)
         if not np.isfinite(jc.residual_rms_m_s2):
             return None
-        b_u, b_f = world_joint_forces(q_u, q_f, acc[:, :3], g_u, acc[:, 3:], g_f, jc, self.dt_s, causal=True)
+        b_u, b_f = world_joint_forces(
+            q_u, q_f, acc[:, :3], g_u, acc[:, 3:], g_f, jc, self.dt_s, causal=True, t_s=t
+        )
         b_u, b_f = b_u[moving], b_f[moving]
         var = hm.JOINT_ACC_NOISE_M_S2**2 * max(hm.CORRELATION_TIME_S / self.dt_s, 1.0)
         ex = b_u[:, 0:1] - (self._cg * b_f[:, 0:1] - self._sg * b_f[:, 1:2])
@@ -680,6 +692,7 @@ class OnlineHeadingCorrector(OnlineStage):
             elif in_schedule and not agrees:
                 axes = self.axes  # this fit disagrees with the one before: re-solve with the axes in use
         refine = self._given_axes is None
+        moving = moving_mask(g_u, g_f) if _MOVING_MISFIT else None
         hc = correct_heading_offline(
             t, q_u, q_f, g_u, g_f, a_u, a_f, axes=axes, dof=self.dof, refine_axes=refine
         )
@@ -688,7 +701,7 @@ class OnlineHeadingCorrector(OnlineStage):
             and self.initialized
             and self.axes is not None
             and axes is not self.axes
-            and (misfit := hinge_misfit_rad(q_u, hc)) > ONLINE_HINGE_MISFIT_RAD
+            and (misfit := hinge_misfit_rad(q_u, hc, moving)) > ONLINE_HINGE_MISFIT_RAD
         ):
             # the new fit leaves the hinge's two world axes far apart: keep the axes in use if they,
             # re-solved on the same data, leave them closer (provisional ones too: a comparison on
@@ -696,7 +709,7 @@ class OnlineHeadingCorrector(OnlineStage):
             hc_in_use = correct_heading_offline(
                 t, q_u, q_f, g_u, g_f, a_u, a_f, axes=self.axes, dof=self.dof, refine_axes=True
             )
-            if hinge_misfit_rad(q_u, hc_in_use) < misfit:
+            if hinge_misfit_rad(q_u, hc_in_use, moving) < misfit:
                 hc = hc_in_use
         if (
             refine
@@ -719,7 +732,7 @@ class OnlineHeadingCorrector(OnlineStage):
             and refine
             and self.dof == 1
             and a_u is not None
-            and hinge_misfit_rad(q_u, hc) > ONLINE_HINGE_MISFIT_RAD
+            and hinge_misfit_rad(q_u, hc, moving) > ONLINE_HINGE_MISFIT_RAD
             and (jc_delta := self._joint_centre_instead()) is not None
         ):
             # the hinge misfits and the joint centre determines the heading: the joint is no hinge (a

@@ -62,36 +62,63 @@ class JointCentre:
     message: str
 
 
-def angular_acceleration(gyr_rad_s: ArrayLike, dt_s: float, causal: bool = False) -> FloatArray:
-    """``w_dot`` (rad/s^2, (N, 3)): central difference, or backward difference when ``causal``."""
+def _times(t_s: ArrayLike | None, n: int) -> FloatArray | None:
+    """``t_s`` as ``(n,)`` strictly increasing sample times (s), or None."""
+    if t_s is None:
+        return None
+    t = np.asarray(t_s, dtype=float)
+    if t.shape != (n,):
+        raise ValueError(f"t_s must have shape ({n},), got {t.shape}")
+    if n > 1 and not np.all(np.diff(t) > 0):
+        raise ValueError(f"t_s must increase strictly (sample {int(np.argmax(np.diff(t) <= 0)) + 1})")
+    return t
+
+
+def angular_acceleration(
+    gyr_rad_s: ArrayLike, dt_s: float, causal: bool = False, t_s: ArrayLike | None = None
+) -> FloatArray:
+    """``w_dot`` (rad/s^2, (N, 3)): central difference, or backward difference when ``causal``.
+
+    ``t_s`` (N,) the sample times (s): the differences are over them, so a step across samples lost
+    on the radio is divided by its own length; else every step is ``dt_s``."""
     w = np.asarray(gyr_rad_s, dtype=float)
     if w.ndim != 2 or w.shape[1] != 3:
         raise ValueError(f"gyr_rad_s must have shape (N, 3), got {w.shape}")
     if not dt_s > 0:
         raise ValueError(f"dt_s must be positive, got {dt_s}")
+    t = _times(t_s, len(w))
     out = np.zeros_like(w)
     if len(w) < 2:
         return out
+    step = np.full(len(w) - 1, float(dt_s)) if t is None else np.diff(t)
     if causal:
-        out[1:] = (w[1:] - w[:-1]) / dt_s
+        out[1:] = (w[1:] - w[:-1]) / step[:, None]
     else:
-        out[1:-1] = (w[2:] - w[:-2]) / (2 * dt_s)
-        out[0] = (w[1] - w[0]) / dt_s
-        out[-1] = (w[-1] - w[-2]) / dt_s
+        out[1:-1] = (w[2:] - w[:-2]) / (step[1:] + step[:-1])[:, None]
+        out[0] = (w[1] - w[0]) / step[0]
+        out[-1] = (w[-1] - w[-2]) / step[-1]
     return out
 
 
-def _angular_acceleration_at(w: FloatArray, dt_s: float, idx: NDArray[np.intp]) -> FloatArray:
-    """:func:`angular_acceleration` (central differences, one-sided at the ends) at the samples ``idx``."""
+def _angular_acceleration_at(
+    w: FloatArray, dt_s: float, idx: NDArray[np.intp], t: FloatArray | None = None
+) -> FloatArray:
+    """:func:`angular_acceleration` (central differences, one-sided at the ends) at the samples ``idx``
+    (over the times ``t`` where given)."""
     n = len(w)
     out = np.zeros((len(idx), 3))
     if n < 2:
         return out
+
+    def span(a: NDArray[np.intp], b: NDArray[np.intp]) -> FloatArray:
+        return ((b - a) * dt_s if t is None else t[b] - t[a])[:, None]
+
     inner = (idx > 0) & (idx < n - 1)
     k = idx[inner]
-    out[inner] = (w[k + 1] - w[k - 1]) / (2 * dt_s)
-    out[idx == 0] = (w[1] - w[0]) / dt_s
-    out[idx == n - 1] = (w[-1] - w[-2]) / dt_s
+    out[inner] = (w[k + 1] - w[k - 1]) / span(k - 1, k + 1)
+    first, last = np.array([0]), np.array([n - 1])
+    out[idx == 0] = (w[1] - w[0]) / span(first, first + 1)[0]
+    out[idx == n - 1] = (w[-1] - w[-2]) / span(last - 1, last)[0]
     return out
 
 
@@ -119,11 +146,13 @@ def estimate_joint_centre(
     j_upper: ArrayLike | None = None,
     j_forearm: ArrayLike | None = None,
     candidates: NDArray[np.intp] | None = None,
+    t_s: ArrayLike | None = None,
 ) -> JointCentre:
     """Joint-centre positions ``r_upper``, ``r_forearm`` (m) from any motion (see module docstring).
 
     ``candidates``: sample indices the fit may use (default all); angular accelerations still come
-    from each sample's neighbours in the full series.
+    from each sample's neighbours in the full series, over the sample times ``t_s`` where given
+    (:func:`angular_acceleration`).
     """
     a_u = _check("acc_upper_m_s2", acc_upper_m_s2)
     n = len(a_u)
@@ -132,6 +161,7 @@ def estimate_joint_centre(
     w_f = _check("gyr_forearm_rad_s", gyr_forearm_rad_s, n)
     if not dt_s > 0:
         raise ValueError(f"dt_s must be positive, got {dt_s}")
+    t = _times(t_s, n)
     cand = np.arange(n) if candidates is None else np.asarray(candidates, dtype=np.intp)
     sel = cand[
         (np.linalg.norm(w_u[cand], axis=1) > MIN_RATE_RAD_S)
@@ -143,8 +173,8 @@ def estimate_joint_centre(
     if len(sel) > MAX_FIT_SAMPLES:
         sel = sel[np.linspace(0, len(sel) - 1, MAX_FIT_SAMPLES).astype(int)]
     # Gamma only where the fit looks (the same differences as angular_acceleration, at those samples)
-    G_u = gamma_matrix(w_u[sel], _angular_acceleration_at(w_u, dt_s, sel))
-    G_f = gamma_matrix(w_f[sel], _angular_acceleration_at(w_f, dt_s, sel))
+    G_u = gamma_matrix(w_u[sel], _angular_acceleration_at(w_u, dt_s, sel, t))
+    G_f = gamma_matrix(w_f[sel], _angular_acceleration_at(w_f, dt_s, sel, t))
     a_u, a_f = a_u[sel], a_f[sel]
     x = np.zeros(6)
     s2 = CAUCHY_SCALE_M_S2**2
@@ -201,15 +231,21 @@ def estimate_joint_centre(
 
 
 def joint_centre_acceleration(
-    acc_m_s2: ArrayLike, gyr_rad_s: ArrayLike, r_m: ArrayLike, dt_s: float, causal: bool = False
+    acc_m_s2: ArrayLike,
+    gyr_rad_s: ArrayLike,
+    r_m: ArrayLike,
+    dt_s: float,
+    causal: bool = False,
+    t_s: ArrayLike | None = None,
 ) -> FloatArray:
-    """The joint centre's specific force ``a + Gamma(r)`` (m/s^2) in the sensor frame, ``(N, 3)``."""
+    """The joint centre's specific force ``a + Gamma(r)`` (m/s^2) in the sensor frame, ``(N, 3)``
+    (``w_dot`` over the sample times ``t_s`` where given)."""
     a = _check("acc_m_s2", acc_m_s2)
     w = _check("gyr_rad_s", gyr_rad_s, len(a))
     r = np.asarray(r_m, dtype=float)
     if r.shape != (3,) or not np.isfinite(r).all():
         raise ValueError(f"r_m must be a finite 3-vector (m), got {r!r}")
-    return point_specific_force(a, w, angular_acceleration(w, dt_s, causal=causal), r)
+    return point_specific_force(a, w, angular_acceleration(w, dt_s, causal=causal, t_s=t_s), r)
 
 
 def world_joint_forces(
@@ -222,17 +258,19 @@ def world_joint_forces(
     jc: JointCentre,
     dt_s: float,
     causal: bool = False,
+    t_s: ArrayLike | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """The joint centre's specific force (m/s^2) seen from each sensor, turned into the world by its
     ``q_world_from_*`` (N, 4): ``(b_upper, b_forearm)``, each ``(N, 3)``. With the two orientations on
-    one heading the two agree (the joint centre is one point of both segments)."""
+    one heading the two agree (the joint centre is one point of both segments). ``t_s``: the sample
+    times, for the angular accelerations (:func:`angular_acceleration`)."""
     b_u = qrotate(
         q_world_from_upper,
-        joint_centre_acceleration(acc_upper_m_s2, gyr_upper_rad_s, jc.r_upper, dt_s, causal),
+        joint_centre_acceleration(acc_upper_m_s2, gyr_upper_rad_s, jc.r_upper, dt_s, causal, t_s),
     )
     b_f = qrotate(
         q_world_from_forearm,
-        joint_centre_acceleration(acc_forearm_m_s2, gyr_forearm_rad_s, jc.r_forearm, dt_s, causal),
+        joint_centre_acceleration(acc_forearm_m_s2, gyr_forearm_rad_s, jc.r_forearm, dt_s, causal, t_s),
     )
     return b_u, b_f
 
