@@ -93,6 +93,47 @@ def test_the_joint_centre_corrects_a_ball_joint_whose_hinge_fits_misfit(seed, mo
     assert float(np.mean(err_hinge[late])) > max(4.0, 4 * float(np.mean(err[late])))
 
 
+def with_rest(b: Ball, at_s: float = 15.0, rest_s: float = 30.0) -> Ball:
+    """``b`` with both segments still for ``rest_s`` from ``at_s``: zero rates, gravity at the pose of
+    that instant, the 6D orientations held."""
+    dt = float(b.t[1] - b.t[0])
+    k, m = round(at_s / dt), round(rest_s / dt)
+
+    def ins(x: np.ndarray, fill: np.ndarray) -> np.ndarray:
+        return np.concatenate([x[:k], np.repeat(fill[None], m, axis=0), x[k:]])
+
+    q_u6, q_f6, g_u, g_f, a_u, a_f = b.args
+    z = np.zeros(3)
+    args = (
+        ins(q_u6, q_u6[k]),
+        ins(q_f6, q_f6[k]),
+        ins(g_u, z),
+        ins(g_f, z),
+        ins(a_u, qrotate(qconj(b.q_u_true[k]), -G_WORLD)),
+        ins(a_f, qrotate(qconj(b.q_f_true[k]), -G_WORLD)),
+    )
+    t = np.arange(len(args[0])) * dt
+    return Ball(t, ins(b.q_u_true, b.q_u_true[k]), ins(b.q_f_true, b.q_f_true[k]), args)
+
+
+def test_a_rest_does_not_pass_a_hinge_on_a_ball_joint(monkeypatch):
+    """A 30 s rest in the history: the re-fit's axes, refined on it, fit the rest's one relative
+    orientation whatever the joint, so the misfit is judged on the moving samples only (measured,
+    4 seeds after the rest: 0.7-1.1 deg; over every sample 5-19, a re-fit up to 72 deg off passing)."""
+    b = with_rest(ball_pair(0, seconds=60.0))
+    dt = float(b.t[1] - b.t[0])
+    after = b.t > 45.0
+
+    def run(moving_only: bool) -> float:
+        monkeypatch.setattr(heading, "MISFIT_MOVING_ONLY", moving_only)
+        q_f = heading.OnlineHeadingCorrector(dt, dof=1).process(*b.args)
+        return float(np.mean(rel_error_deg(b.args[0], q_f, b.q_u_true, b.q_f_true)[after]))
+
+    err = run(True)
+    assert err < 2.0, f"{err:.2f} deg"
+    assert run(False) > 4 * err  # the premise: over every sample a wrong hinge passes
+
+
 def test_the_online_default_follows_the_joint_centre_on_a_ball_joint_and_the_live_status_says_so():
     from armtrack.pipeline.live_heading import BackgroundHeadingCorrector
 

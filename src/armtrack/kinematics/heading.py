@@ -147,7 +147,8 @@ ONLINE_AXIS_CONSISTENCY_RAD = 2 * hm.AXIS_NOISE_RAD
 #: alone where it determines the heading (:meth:`OnlineHeadingCorrector._joint_centre_instead`), until a
 #: re-fit that fits the hinge.
 JOINT_CENTRE_CHECK = True
-_MOVING_MISFIT = True
+#: Judge a re-fit's hinge misfit (:func:`hinge_misfit_rad`) on the moving samples of the history only.
+MISFIT_MOVING_ONLY = True
 
 #: Before the first excited axis fit, every this many seconds of motion the filter tries to start from
 #: the joint centre alone (:meth:`OnlineHeadingCorrector._joint_centre_start`): the schedule's spacing.
@@ -692,7 +693,7 @@ class OnlineHeadingCorrector(OnlineStage):
             elif in_schedule and not agrees:
                 axes = self.axes  # this fit disagrees with the one before: re-solve with the axes in use
         refine = self._given_axes is None
-        moving = moving_mask(g_u, g_f) if _MOVING_MISFIT else None
+        moving = moving_mask(g_u, g_f) if MISFIT_MOVING_ONLY else None
         hc = correct_heading_offline(
             t, q_u, q_f, g_u, g_f, a_u, a_f, axes=axes, dof=self.dof, refine_axes=refine
         )
