@@ -638,9 +638,7 @@ class OnlineHeadingCorrector(OnlineStage):
         grid = self._joint_centre_grid(drift=bool(self.hinge_rejections))
         if grid is None or not self._unique(grid[0], grid[1]):
             return
-        delta = grid[2]
-        self._start_at(delta + 2 * np.pi * round((self.delta_rad - delta) / (2 * np.pi)))
-        self.started_from_joint_centre = True
+        self._start_from_joint_centre(grid[2])
 
     def _joint_centre_instead(self) -> float | None:
         """The joint centre's heading (rad) where it determines the heading (:meth:`_unique`), else None.
@@ -656,6 +654,11 @@ class OnlineHeadingCorrector(OnlineStage):
         if grid is None or not self._unique(grid[0], grid[1]):
             return None
         return grid[2]
+
+    def _start_from_joint_centre(self, delta_rad: float) -> None:
+        """(Re)start at the joint centre's heading ``delta_rad``, on the turn nearest the running one."""
+        self._start_at(delta_rad + 2 * np.pi * round((self.delta_rad - delta_rad) / (2 * np.pi)))
+        self.started_from_joint_centre = True
 
     def _start_at(self, delta_rad: float) -> None:
         """Start (or restart) the filter at heading ``delta_rad`` from a grid: 4 deg, rate unknown."""
@@ -741,8 +744,7 @@ class OnlineHeadingCorrector(OnlineStage):
             gap = hm.heading_gap_rad(float(hc.delta_rad[-1]), jc_delta)
             self.hinge_rejections.append((self._clock.elapsed_s or 0.0, float(np.rad2deg(gap))))
             self.axes = None
-            self._start_at(jc_delta + 2 * np.pi * round((self.delta_rad - jc_delta) / (2 * np.pi)))
-            self.started_from_joint_centre = True
+            self._start_from_joint_centre(jc_delta)
             self._jc_due_s = self._moving * self.dt_s + JC_START_EVERY_S
             self._cost[:] = 0.0
             return
