@@ -154,9 +154,12 @@ def test_the_online_default_follows_the_joint_centre_on_a_ball_joint_and_the_liv
         bg.close()
 
 
-def test_process_online_notes_that_the_joint_centre_set_the_heading():
+def test_process_online_notes_that_the_joint_centre_set_the_heading(tmp_path):
+    """End to end through the CLI: a recording of a ball joint, ``process --online``; the output's
+    notes say that the joint's axes did not fit and the joint centre set the heading."""
+    from armtrack.cli.main import main
     from armtrack.core.recording import Recording, SensorData
-    from armtrack.pipeline.process import process_recording
+    from armtrack.core.recording_csv import read_table_csv, write_recording
 
     b = ball_pair(4, seconds=30.0, dt=0.02)
     _, _, gyr_u, gyr_f, acc_u, acc_f = b.args
@@ -165,9 +168,13 @@ def test_process_online_notes_that_the_joint_centre_set_the_heading():
         sensors={"upper": SensorData(acc_u, gyr_u, None), "forearm": SensorData(acc_f, gyr_f, None)},
         meta={"rate_hz": "50"},
     )
-    notes = process_recording(rec, online=True).notes
-    said = [n for n in notes if "did not fit the motion" in n]
-    assert len(said) == 1, notes
+    rec_path, out = tmp_path / "ball.csv", tmp_path / "out.csv"
+    write_recording(rec, rec_path)
+    assert main(["process", str(rec_path), "--online", "--out", str(out)]) == 0
+    cols, meta = read_table_csv(out)
+    assert len(cols["t"]) == len(b.t)
+    said = [v for k, v in meta.items() if k.startswith("note_") and "did not fit the motion" in v]
+    assert len(said) == 1, meta
     assert "the heading came from the joint centre's acceleration alone" in said[0]
 
 
