@@ -110,15 +110,14 @@ def _angular_acceleration_at(
     if n < 2:
         return out
 
-    def span(a: NDArray[np.intp], b: NDArray[np.intp]) -> FloatArray:
-        return ((b - a) * dt_s if t is None else t[b] - t[a])[:, None]
+    def span(a, b):  # seconds from sample(s) a to b
+        return (b - a) * dt_s if t is None else t[b] - t[a]
 
     inner = (idx > 0) & (idx < n - 1)
     k = idx[inner]
-    out[inner] = (w[k + 1] - w[k - 1]) / span(k - 1, k + 1)
-    first, last = np.array([0]), np.array([n - 1])
-    out[idx == 0] = (w[1] - w[0]) / span(first, first + 1)[0]
-    out[idx == n - 1] = (w[-1] - w[-2]) / span(last - 1, last)[0]
+    out[inner] = (w[k + 1] - w[k - 1]) / span(k - 1, k + 1)[:, None]
+    out[idx == 0] = (w[1] - w[0]) / span(0, 1)
+    out[idx == n - 1] = (w[-1] - w[-2]) / span(n - 2, n - 1)
     return out
 
 
