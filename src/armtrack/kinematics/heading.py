@@ -631,17 +631,25 @@ class OnlineHeadingCorrector(OnlineStage):
 
     def _joint_centre_start(self) -> None:
         """Before any axis fit (or after a re-fit whose hinge misfit, :meth:`_joint_centre_instead`):
-        the heading from the joint centre alone (:meth:`_joint_centre_grid`), if the motion determines
-        it. The heading is taken (provisionally, until an excited axis fit re-solves) when its minimum
-        is unique (:meth:`_unique`). Re-run every :data:`JC_START_EVERY_S` of motion until that fit.
+        the heading from the joint centre alone (:meth:`_joint_centre_heading`), if the motion
+        determines it; provisionally, until an excited axis fit re-solves. Re-run every
+        :data:`JC_START_EVERY_S` of motion until that fit.
         """
-        grid = self._joint_centre_grid(drift=bool(self.hinge_rejections))
+        delta = self._joint_centre_heading(drift=bool(self.hinge_rejections))
+        if delta is not None:
+            self._start_from_joint_centre(delta)
+
+    def _joint_centre_heading(self, drift: bool) -> float | None:
+        """The joint centre's heading (rad, :meth:`_joint_centre_grid`) where its grid minimum is
+        unique (:meth:`_unique`), else None."""
+        grid = self._joint_centre_grid(drift)
         if grid is None or not self._unique(grid[0], grid[1]):
-            return
-        self._start_from_joint_centre(grid[2])
+            return None
+        return grid[2]
 
     def _joint_centre_instead(self) -> float | None:
-        """The joint centre's heading (rad) where it determines the heading (:meth:`_unique`), else None.
+        """The joint centre's heading (rad) where it determines the heading, else None, with the drift
+        rate (:meth:`_joint_centre_heading`).
 
         Asked only of a re-fit whose hinge misfits (:data:`ONLINE_HINGE_MISFIT_RAD`: more than half
         the samples would be outliers of the hinge model), whose axes are then not the joint's: the
@@ -650,10 +658,7 @@ class OnlineHeadingCorrector(OnlineStage):
         17-26 deg apart and put the heading 80-150 deg off in the first 10-20 s, the joint centre's
         2.5-11) is so corrected from the joint centre alone.
         """
-        grid = self._joint_centre_grid(drift=True)
-        if grid is None or not self._unique(grid[0], grid[1]):
-            return None
-        return grid[2]
+        return self._joint_centre_heading(drift=True)
 
     def _start_from_joint_centre(self, delta_rad: float) -> None:
         """(Re)start at the joint centre's heading ``delta_rad``, on the turn nearest the running one."""

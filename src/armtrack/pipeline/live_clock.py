@@ -72,7 +72,9 @@ class GapCounter:
         lost = 0
         if not math.isnan(self._last_dev_s):
             step = t_dev_s - self._last_dev_s
-            if step > GAP_PERIODS * self.period_s:
+            if (
+                step > GAP_PERIODS * self.period_s
+            ):  # the rule's threshold, so that no array is made per sample
                 lost = int(samples_lost(step, self.period_s))
                 self.gaps += 1
                 self.lost_samples += lost

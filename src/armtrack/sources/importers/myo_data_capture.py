@@ -56,6 +56,8 @@ IntArray = NDArray[np.int64]
 
 #: The Myo's nominal IMU sample period (50 Hz).
 MYO_IMU_PERIOD_S = 0.02
+#: ``rate_hz`` metadata of every imported recording: the Myo's IMU rate (module docstring)
+MYO_RATE_META = f"{1.0 / MYO_IMU_PERIOD_S:g}"
 _FILE_RE = re.compile(r"^(accelerometer|gyro|orientation|orientationEuler|emg)-(\d+)\.csv$")
 _COLUMNS = {
     "accelerometer": ["timestamp", "x", "y", "z"],
@@ -227,7 +229,7 @@ def import_myo_data_capture(
             stacklevel=2,
         )
     meta["t0_unix_us"] = str(int(ts[0]))
-    meta["rate_hz"] = f"{1.0 / MYO_IMU_PERIOD_S:g}"  # the Myo's IMU rate (module docstring)
+    meta["rate_hz"] = MYO_RATE_META
     if len(t) > 1:
         step = float(np.median(np.diff(t)))
         big = np.diff(t) > 2.5 * step
@@ -277,7 +279,7 @@ def merge_two_sessions(upper: Recording, forearm: Recording, *, max_gap_s: float
         "t0_unix_us": str(t0u),
         "upper_session": upper.meta.get("sensor_session", ""),
         "forearm_session": forearm.meta.get("sensor_session", ""),
-        "rate_hz": f"{1.0 / MYO_IMU_PERIOD_S:g}",
+        "rate_hz": MYO_RATE_META,
     }
     for n, r in recs.items():
         for key in ("gaps", "retimed_duplicate_timestamps", "unmatched_samples"):
