@@ -196,3 +196,50 @@ def test_no_joint_centre_start_without_accelerometers_or_with_given_axes():
     )
     given.process(*args)
     assert not given.started_from_joint_centre
+
+
+def _first_fit_tilted(monkeypatch, deg: float) -> list:
+    """Make the first excited axis fit's forearm axis ``deg`` off (later fits as estimated)."""
+    real = heading._estimate_axes
+    fits: list = []
+
+    def first_wrong(*a, **k):
+        ax = real(*a, **k)
+        fits.append(ax)
+        return dataclasses.replace(ax, j_forearm=_tilted(ax.j_forearm, deg)) if len(fits) == 1 else ax
+
+    monkeypatch.setattr(heading, "_estimate_axes", first_wrong)
+    return fits
+
+
+def _at_first_fit(sp, corr, fits) -> tuple[bool, float]:
+    """Run ``corr`` until the first fit; ``(still from the joint centre, heading error deg)`` then."""
+    for i, row in enumerate(zip(*sp.args, strict=True)):
+        corr.update(*row)
+        if fits:
+            err = abs(float(heading.hm.wrap(corr.delta_rad - sp.delta_true[i])))
+            return corr.from_joint_centre, float(np.rad2deg(err))
+    raise AssertionError("no axis fit")
+
+
+def test_an_unconfirmed_fit_far_from_the_joint_centres_heading_does_not_replace_it(monkeypatch):
+    """Started from the joint centre, a first fit whose heading lies far from the joint centre's is
+    not yet determined by the data: the joint centre's heading stays until a fit agrees or two fits
+    agree with each other (off, the first fit takes over and is 8+ deg off)."""
+    sp = sim_pair("reach_forward", 14.0, seed=0)
+    fits = _first_fit_tilted(monkeypatch, 25.0)
+    kept, err = _at_first_fit(sp, heading.OnlineHeadingCorrector(sp.rec.dt_s, dof=1), fits)
+    assert kept and err < 2.0, (kept, err)
+    fits.clear()
+    monkeypatch.setattr(heading, "JC_UNTIL_CONFIRMED", False)
+    kept, err = _at_first_fit(sp, heading.OnlineHeadingCorrector(sp.rec.dt_s, dof=1), fits)
+    assert not kept and err > 8.0, (kept, err)  # the premise: that fit's heading is wrong
+
+
+def test_an_unconfirmed_fit_that_agrees_with_the_joint_centre_is_taken(monkeypatch):
+    """Where the first fit's heading agrees with the joint centre's, the fit takes over at once."""
+    sp = sim_pair("reach_forward", 14.0, seed=1)
+    fits = _first_fit_tilted(monkeypatch, 25.0)  # here the tilt leaves the fit's heading near the truth's
+    corr = heading.OnlineHeadingCorrector(sp.rec.dt_s, dof=1)
+    kept, err = _at_first_fit(sp, corr, fits)
+    assert corr.started_from_joint_centre and not kept and err < 2.0, (kept, err)

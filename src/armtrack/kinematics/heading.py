@@ -149,6 +149,15 @@ ONLINE_AXIS_CONSISTENCY_RAD = 2 * hm.AXIS_NOISE_RAD
 JOINT_CENTRE_CHECK = True
 #: Judge a re-fit's hinge misfit (:func:`hinge_misfit_rad`) on the moving samples of the history only.
 MISFIT_MOVING_ONLY = True
+#: Started from the joint centre (:data:`JC_START_EVERY_S`), an axis fit that no second fit has
+#: confirmed yet and whose heading lies more than :data:`ONLINE_AXIS_CONSISTENCY_RAD` from the joint
+#: centre's (still unique on the latest samples) does not replace it: the joint centre's heading is
+#: kept, re-estimated, until a fit agrees with it or is confirmed. The joint centre needs no axes; an
+#: unconfirmed fit is one the data have not yet determined (DIODEM rigid s2-s3: the first fit, at 5 s
+#: of motion, 16.5 deg off the forearm's axis and its heading 14.6 deg from the joint centre's, which
+#: was 1.3 deg from the truth's). Where the two agree the fit is taken, as before (rigid s4-s5: 1.7 deg
+#: apart, the fit 0.5 deg from the truth's heading, the joint centre 2.2).
+JC_UNTIL_CONFIRMED = True
 
 #: Before the first excited axis fit, every this many seconds of motion the filter tries to start from
 #: the joint centre alone (:meth:`OnlineHeadingCorrector._joint_centre_start`): the schedule's spacing.
@@ -687,6 +696,7 @@ class OnlineHeadingCorrector(OnlineStage):
         axes = self._given_axes
         # whether the axes in use were confirmed before this re-solve (the keep-the-axes rules below)
         confirmed = self.initialized and self.axes_confirmed
+        jc_kept: float | None = None  # the joint centre's heading, kept over an unconfirmed fit
         if axes is None:
             axes = _estimate_axes(self.dof, g_u, g_f, q_u, q_f, a_u, a_f, self.dt_s)
             if not axes.excited:
@@ -698,6 +708,8 @@ class OnlineHeadingCorrector(OnlineStage):
                 # until two successive fits agree, each re-solve takes the newest fit: a provisional
                 # correction (the 6D filters' relative heading starts anywhere: uncorrected is no guess)
                 self.axes_confirmed = agrees
+                if JC_UNTIL_CONFIRMED and not agrees and self.from_joint_centre and not self.hinge_rejections:
+                    jc_kept = self._joint_centre_heading(drift=False)
             elif in_schedule and not agrees:
                 axes = self.axes  # this fit disagrees with the one before: re-solve with the axes in use
         refine = self._given_axes is None
@@ -705,6 +717,12 @@ class OnlineHeadingCorrector(OnlineStage):
         hc = correct_heading_offline(
             t, q_u, q_f, g_u, g_f, a_u, a_f, axes=axes, dof=self.dof, refine_axes=refine
         )
+        if jc_kept is not None and (
+            hm.heading_gap_rad(float(hc.delta_rad[-1]), jc_kept) > ONLINE_AXIS_CONSISTENCY_RAD
+        ):
+            # an undetermined fit against the joint centre's heading: the joint centre stays
+            self._start_from_joint_centre(jc_kept)
+            return
         if (
             refine
             and self.initialized
