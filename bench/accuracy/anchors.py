@@ -19,6 +19,9 @@ Every function takes a :class:`bench.accuracy.data.PairTrial` and returns the tw
   the same mounting would be; the library takes them, the CLI does not);
   the heading is still corrected causally. This is the information ``vqf_1d_corr`` has: its Olsson
   axis is fitted on the whole recording, only its heading estimate is causal ('backward' windows).
+* every ``armtrack_*`` method first pairs the two streams at the lag between them that the joint
+  centre's acceleration finds (:mod:`armtrack.kinematics.stream_lag`: offline on the whole
+  recording, online causally from 20 s on), where it applies, as ``armtrack process`` does.
 * ``armtrack_*_heading``: the same without the projection (heading correction only), for comparison.
 * ``armtrack_process_default``: what ``armtrack process`` does by default (``--joint elbow``): offline
   VQF + :func:`correct_heading_elbow_or_hinge` (the 2-DoF elbow, or the hinge when the motion does not
@@ -28,13 +31,67 @@ Every function takes a :class:`bench.accuracy.data.PairTrial` and returns the tw
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
-from bench.accuracy.data import PairTrial
+from bench.accuracy.data import Imu, PairTrial
 
 from armtrack.core.quat import qconj, qmult
 from armtrack.estimation.vqf_estimator import VqfEstimator, offline_orientation
 from armtrack.kinematics.constraint_projection import project_hinge
 from armtrack.kinematics.heading import OnlineHeadingCorrector, correct_heading_offline
+from armtrack.kinematics.stream_lag import (
+    causal_lag_schedule,
+    estimate_forearm_lag,
+    shifted_quats_by,
+    shifted_rows,
+    shifted_rows_by,
+)
+
+#: Pair the streams at the lag the joint centre finds (armtrack's methods only; off for an A/B).
+ALIGN_LAG = True
+
+
+def _aligned(tr: PairTrial) -> PairTrial:
+    """``tr`` with the forearm's stream read at the lag the whole recording's joint centre finds,
+    where it applies (:func:`estimate_forearm_lag`), else ``tr``."""
+    if not ALIGN_LAG:
+        return tr
+    cached = getattr(tr, "_aligned", None)
+    if cached is not None:
+        return cached
+    lag = estimate_forearm_lag(tr.t, tr.upper.acc, tr.upper.gyr, tr.forearm.acc, tr.forearm.gyr)
+    out = tr
+    if lag.applied:
+        fa = Imu(*(shifted_rows(tr.t, x, lag.lag_s) for x in (tr.forearm.acc, tr.forearm.gyr)))
+        out = replace(tr, forearm=fa)
+        tr.meta["offline_lag_ms"] = f"{lag.lag_s * 1e3:.1f}"
+    object.__setattr__(tr, "_aligned", out)
+    return out
+
+
+def _online_inputs(tr: PairTrial) -> tuple[np.ndarray, ...]:
+    """Causal VQF of both streams as stamped, and the forearm's quaternion, rate and specific force
+    read at the lag in use per row (:func:`causal_lag_schedule`): ``(q_u, q_f, gyr_f, acc_f)``."""
+    q_u, q_f = vqf_pair(tr)
+    if not ALIGN_LAG:
+        return q_u, q_f, tr.forearm.gyr, tr.forearm.acc
+    sched = getattr(tr, "_lag_schedule", None)
+    if sched is None:
+        sched = causal_lag_schedule(tr.t, tr.upper.acc, tr.upper.gyr, tr.forearm.acc, tr.forearm.gyr)
+        object.__setattr__(tr, "_lag_schedule", sched)
+    if not sched.rows:
+        return q_u, q_f, tr.forearm.gyr, tr.forearm.acc
+    tr.meta["online_lags_ms"] = ", ".join(
+        f"{lag * 1e3:.1f} from row {r}" for r, lag in zip(sched.rows, sched.lags_s, strict=True)
+    )
+    lag = sched.lag_at(len(tr.t))
+    return (
+        q_u,
+        shifted_quats_by(tr.t, q_f, lag),
+        shifted_rows_by(tr.t, tr.forearm.gyr, lag),
+        shifted_rows_by(tr.t, tr.forearm.acc, lag),
+    )
 
 
 def vqf_pair(tr: PairTrial) -> tuple[np.ndarray, np.ndarray]:
@@ -134,6 +191,7 @@ def offline_pair(tr: PairTrial) -> tuple[np.ndarray, np.ndarray]:
 
 def armtrack_offline(tr: PairTrial, dof: int = 1, project: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Offline VQF -> heading correction -> hinge projection (upper arm kept as is, forearm corrected)."""
+    tr = _aligned(tr)
     q_u, q_f = offline_pair(tr)
     hc = correct_heading_offline(
         tr.t, q_u, q_f, tr.upper.gyr, tr.forearm.gyr, tr.upper.acc, tr.forearm.acc, dof=dof
@@ -147,19 +205,17 @@ def armtrack_offline(tr: PairTrial, dof: int = 1, project: bool = True) -> tuple
 
 def armtrack_online(tr: PairTrial, dof: int = 1, project: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Causal VQF -> online heading correction -> causal hinge projection with the current axes."""
-    q_u, q_f = vqf_pair(tr)
+    q_u, q_f, gyr_f, acc_f = _online_inputs(tr)
     corr = OnlineHeadingCorrector(tr.dt, dof=dof)
     if not project or dof != 1:
-        return q_u, corr.process(q_u, q_f, tr.upper.gyr, tr.forearm.gyr, tr.upper.acc, tr.forearm.acc, t=tr.t)
+        return q_u, corr.process(q_u, q_f, tr.upper.gyr, gyr_f, tr.upper.acc, acc_f, t=tr.t)
     n = len(q_u)
     q_c = np.empty((n, 4))
     j_u = np.full((n, 3), np.nan)  # NaN = no axes yet: passed through unprojected
     j_f = np.full((n, 3), np.nan)
     steps = [None, *np.diff(tr.t).tolist()]  # the recording's own steps (gaps where samples were lost)
     for i in range(n):
-        q_c[i] = corr.update(
-            q_u[i], q_f[i], tr.upper.gyr[i], tr.forearm.gyr[i], tr.upper.acc[i], tr.forearm.acc[i], steps[i]
-        )
+        q_c[i] = corr.update(q_u[i], q_f[i], tr.upper.gyr[i], gyr_f[i], tr.upper.acc[i], acc_f[i], steps[i])
         if corr.initialized and corr.axes is not None:
             j_u[i], j_f[i] = corr.axes.j_upper, corr.axes.j_forearm
     p = project_hinge(qmult(qconj(q_u), q_c), j_u, j_f, online=True, dt_s=tr.dt)
@@ -168,13 +224,14 @@ def armtrack_online(tr: PairTrial, dof: int = 1, project: bool = True) -> tuple[
 
 def armtrack_online_known_axes(tr: PairTrial) -> tuple[np.ndarray, np.ndarray]:
     """Causal VQF -> online heading correction with axes known beforehand -> causal hinge projection."""
-    q_uo, q_fo = offline_pair(tr)
+    ta = _aligned(tr)
+    q_uo, q_fo = offline_pair(ta)
     axes = correct_heading_offline(
-        tr.t, q_uo, q_fo, tr.upper.gyr, tr.forearm.gyr, tr.upper.acc, tr.forearm.acc, dof=1
+        ta.t, q_uo, q_fo, ta.upper.gyr, ta.forearm.gyr, ta.upper.acc, ta.forearm.acc, dof=1
     ).axes
-    q_u, q_f = vqf_pair(tr)
+    q_u, q_f, gyr_f, acc_f = _online_inputs(tr)
     corr = OnlineHeadingCorrector(tr.dt, dof=1, axes=axes)
-    q_c = corr.process(q_u, q_f, tr.upper.gyr, tr.forearm.gyr, tr.upper.acc, tr.forearm.acc, t=tr.t)
+    q_c = corr.process(q_u, q_f, tr.upper.gyr, gyr_f, tr.upper.acc, acc_f, t=tr.t)
     n = len(q_u)
     j_u = np.broadcast_to(axes.j_upper, (n, 3))
     j_f = np.broadcast_to(axes.j_forearm, (n, 3))
@@ -186,6 +243,7 @@ def armtrack_process_default(tr: PairTrial) -> tuple[np.ndarray, np.ndarray]:
     """``armtrack process``'s default heading path: 2-DoF elbow, hinge where the data say hinge."""
     from armtrack.kinematics.joint_model import correct_heading_elbow_or_hinge
 
+    tr = _aligned(tr)
     q_u, q_f = offline_pair(tr)
     r = correct_heading_elbow_or_hinge(
         tr.t, q_u, q_f, tr.upper.gyr, tr.forearm.gyr, tr.upper.acc, tr.forearm.acc
@@ -200,9 +258,9 @@ def armtrack_online_default(tr: PairTrial) -> tuple[np.ndarray, np.ndarray]:
     last minute of motion is a hinge), no projection."""
     from armtrack.kinematics.joint_model import OnlineElbowOrHingeCorrector
 
-    q_u, q_f = vqf_pair(tr)
+    q_u, q_f, gyr_f, acc_f = _online_inputs(tr)
     corr = OnlineElbowOrHingeCorrector(tr.dt)
-    q_c = corr.process(q_u, q_f, tr.upper.gyr, tr.forearm.gyr, tr.upper.acc, tr.forearm.acc, t=tr.t)
+    q_c = corr.process(q_u, q_f, tr.upper.gyr, gyr_f, tr.upper.acc, acc_f, t=tr.t)
     tr.meta["online_default_models"] = {k: round(v, 1) for k, v in corr.model_s.items()}
     return q_u, q_c
 

@@ -66,8 +66,31 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="keep each sensor's own 6D heading (the relative heading then drifts)",
     )
+    p.add_argument(
+        "--forearm-lag",
+        default="auto",
+        metavar="auto|MS",
+        help="how late the forearm band's stream is against the upper band's, in ms (negative: early); "
+        "auto (default): found from the joint centre's acceleration (where both segments turn) and "
+        "applied where the recording determines it (at least 10 ms, its parts agreeing; --online: from "
+        "20 s on), a note says what was found; 0: pair the streams as stamped. Default method with two "
+        "sensors only",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress or summary output")
     p.set_defaults(func=run)
+
+
+def forearm_lag_s(text: str) -> float | None:
+    """``--forearm-lag``'s value in seconds (None for ``auto``)."""
+    if text.strip().lower() == "auto":
+        return None
+    try:
+        ms = float(text)
+    except ValueError:
+        raise UserError(f"--forearm-lag takes auto or a lag in ms (e.g. 12.5 or -8), got {text!r}") from None
+    if not np.isfinite(ms) or abs(ms) > 1000.0:
+        raise UserError(f"--forearm-lag must be auto or a lag in ms within +-1000, got {text!r}")
+    return ms * 1e-3
 
 
 def run(args: argparse.Namespace) -> int:
@@ -91,6 +114,7 @@ def run(args: argparse.Namespace) -> int:
             raise UserError(f"no such calibration file: {args.calibration}") from exc
         except ValueError as exc:
             raise UserError(str(exc)) from exc
+    lag_s = forearm_lag_s(args.forearm_lag)
     if args.height_m is not None and not 0.5 < args.height_m < 2.5:
         raise UserError(f"--height-m must be a body height in metres (0.5-2.5), got {args.height_m}")
     progress = Progress(f"processing {args.recording.name}", quiet=args.quiet)
@@ -106,6 +130,7 @@ def run(args: argparse.Namespace) -> int:
             height_m=args.height_m,
             joint=args.joint,
             heading_correction=not args.no_heading_correction,
+            forearm_lag_s=lag_s,
         )
     except ValueError as exc:
         raise UserError(f"{args.recording}: {exc}") from exc

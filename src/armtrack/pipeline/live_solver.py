@@ -53,6 +53,7 @@ from armtrack.kinematics.calibration import (
     calibrate_functional,
 )
 from armtrack.kinematics.forward import positions_from_segments
+from armtrack.pipeline.live_lag import LiveLagWatch
 from armtrack.pipeline.live_pairing import ForearmPairing
 
 FloatArray = np.ndarray
@@ -154,9 +155,12 @@ class VqfArmSolver:
         *,
         calibration: Calibration | None = None,
         heading_correction: bool = True,
+        background_lag: bool = True,
     ) -> None:
         self.dt_s = float(dt_s)
         self.heading_correction = heading_correction
+        #: estimate the streams' lag in a worker thread (False: inline, for reproducible replays)
+        self.background_lag = background_lag
         self.heading: Any = None
         #: mountings, reference heading, segment lengths, side (kinematics.calibration)
         self.calibration = calibration if calibration is not None else Calibration()
@@ -176,6 +180,8 @@ class VqfArmSolver:
             self.heading.close()
             self.heading = None
         self._pairing = ForearmPairing()
+        #: the lag between the two bands' streams (:mod:`armtrack.pipeline.live_lag`), for the pairing
+        self.lag = LiveLagWatch(1.0 / self.dt_s, background=self.background_lag)
         if self.heading_correction:
             from armtrack.pipeline.live_heading import BackgroundHeadingCorrector
 
@@ -208,11 +214,13 @@ class VqfArmSolver:
         self._acc[sample.sensor] = acc
         if self.heading is not None:
             t = float(sample.t_s if t_s is None else t_s)
+            self.lag.add(sample.sensor, t, acc, gyr)
             if sample.sensor == "upper":
                 pairs = self._pairing.add_upper(t, self.q_world_from("upper"), gyr, acc)
             else:
                 q_f = self.q_world_from("forearm", corrected=False)
-                pairs = self._pairing.add_forearm(t, q_f, gyr, acc, dt_s)
+                # paired at the instant it was measured: its stamp less the streams' lag
+                pairs = self._pairing.add_forearm(t - self.lag.lag_s, q_f, gyr, acc, dt_s)
             for pair in pairs:
                 self.heading.submit(*pair)
 
@@ -236,7 +244,10 @@ class VqfArmSolver:
         """One line for the user on the forearm's heading (see :class:`BackgroundHeadingCorrector`)."""
         if self.heading is None:
             return "elbow heading: correction off (each band keeps its own 6D heading)"
-        return str(self.heading.status)
+        status = str(self.heading.status)
+        if self.lag.lag_s:
+            status += f"; {self.lag.status}"
+        return status
 
     @property
     def ref_heading_rad(self) -> float:

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from armtrack.core.arrays import map_rows, row_norm
 from armtrack.core.quat import quat_from_roll_pitch_yaw, roll_pitch_yaw_from_quat
-from armtrack.core.recording import Recording
+from armtrack.core.recording import Recording, SensorData
 from armtrack.estimation.accelerometer_check import rest_norm_check
 from armtrack.estimation.base import samples_lost
 from armtrack.estimation.report import ReportEstimator, arm_vector, elbow_angle_from_arm_vectors
@@ -37,6 +37,13 @@ from armtrack.kinematics.elbow2dof.result import Elbow2DofAxes
 from armtrack.kinematics.forward import arm_kinematics
 from armtrack.kinematics.heading import OnlineHeadingCorrector, correct_heading_offline
 from armtrack.kinematics.joint_model import OnlineElbowOrHingeCorrector, correct_heading_elbow_or_hinge
+from armtrack.kinematics.stream_lag import (
+    MIN_LAG_S,
+    causal_lag_schedule,
+    estimate_forearm_lag,
+    shifted_quats_by,
+    shifted_rows_by,
+)
 
 FloatArray = NDArray[np.float64]
 ProgressFn = Callable[[float, str], None]
@@ -99,6 +106,7 @@ def process_recording(
     height_m: float | None = None,
     joint: str = "elbow",
     heading_correction: bool = True,
+    forearm_lag_s: float | None = None,
 ) -> ProcessResult:
     """Run the pipeline on a whole recording (see module docstring).
 
@@ -108,6 +116,11 @@ def process_recording(
     ``joint``: the kinematic model of the joint between the two sensors for the heading-drift
     correction: ``"elbow"`` (flexion + pronation/supination, 2 DoF: a forearm-worn band) or
     ``"hinge"`` (1 DoF). ``heading_correction=False`` keeps each sensor's own 6D heading.
+    ``forearm_lag_s``: how late the forearm's stream is against the upper arm's (s; negative: early;
+    :mod:`armtrack.kinematics.stream_lag`); None (default method, two sensors) estimates it from the
+    joint centre's acceleration and pairs the streams at it where the data determine it (offline on
+    the whole recording, ``online`` causally); 0 pairs them as stamped. The report method pairs them
+    as stamped, as the report did.
     """
     if joint not in JOINTS:
         raise ValueError(f"unknown joint model {joint!r}; expected one of {', '.join(JOINTS)}")
@@ -121,11 +134,22 @@ def process_recording(
         raise ValueError("the recording has no samples")
     report = progress or (lambda f, s: None)
     report(0.0, "orientation")
+    notes: list[str] = []
+    lag_meta: dict[str, str] = {}
+    lag_rows = None
+    if method == "default" and "upper" in rec.sensors and "forearm" in rec.sensors:
+        lag_rows = _forearm_lag_rows(rec, online, forearm_lag_s, notes, lag_meta)
+    if lag_rows is not None and not online:
+        rec = _forearm_read_at(rec, lag_rows)  # offline: every stage sees the streams paired at the lag
     rests: dict[str, FloatArray] = {}
     quats, eulers = _orientations(rec, method, online, orientation, rests)
+    if lag_rows is not None and online:
+        # causal: each sensor's filter runs on its stream as stamped; the arm reads the forearm's
+        # orientation, rate and specific force at the lag in use per row
+        rec = _forearm_read_at(rec, lag_rows)
+        quats["forearm"] = shifted_quats_by(rec.t, quats["forearm"], lag_rows)
     report(0.5, "arm")
     cols: dict[str, FloatArray] = {"t": rec.t.copy()}
-    notes: list[str] = []
     if (note := moving_start_note(rec.t, rests)) is not None:
         notes.append(note)
     if note := lost_samples_note(rec.t, rec.dt_s, integrated=method == "default" and orientation == "vqf"):
@@ -187,13 +211,71 @@ def process_recording(
             cols[f"wrist_pos_{c}"] = arm.wrist_pos[:, i]
     report(1.0, "done")
     ordered = {k: cols[k] for k in _column_order(cols)}
-    meta = {"method": method, "online": str(online).lower(), "orientation": orientation}
+    meta = {"method": method, "online": str(online).lower(), "orientation": orientation, **lag_meta}
     if method == "default" and len(quats) == 2:
         meta["heading_correction"] = model_used if heading_correction else "none"
     if calibration is not None:
         meta["calibration"] = calibration.method
         meta["calibrated"] = str(calibrated).lower()
     return ProcessResult(columns=ordered, notes=notes, meta=meta, calibration=calibration)
+
+
+def _forearm_lag_rows(
+    rec: Recording, online: bool, forearm_lag_s: float | None, notes: list[str], meta: dict[str, str]
+) -> FloatArray | None:
+    """The forearm stream's lag (s) to read it at, per row, or None to pair the streams as stamped;
+    notes and ``meta["forearm_lag_ms"]`` say what was found and used."""
+    su, sf = rec.sensors["upper"], rec.sensors["forearm"]
+    n = len(rec)
+    if forearm_lag_s is not None:
+        if not np.isfinite(forearm_lag_s):
+            raise ValueError(f"forearm lag must be a finite number of seconds, got {forearm_lag_s}")
+        if forearm_lag_s == 0.0:
+            return None
+        meta["forearm_lag_ms"] = f"{forearm_lag_s * 1e3:.1f}"
+        notes.append(
+            f"stream lag: the forearm's samples are read {abs(forearm_lag_s) * 1e3:.1f} ms"
+            f" {'later' if forearm_lag_s > 0 else 'earlier'} for the arm, as given"
+        )
+        return np.full(n, float(forearm_lag_s))
+    args = (rec.t, su.acc_m_s2, su.gyr_rad_s, sf.acc_m_s2, sf.gyr_rad_s)
+    if not online:
+        lag = estimate_forearm_lag(*args)
+        if lag.applied or abs(lag.estimate_s) >= MIN_LAG_S:  # found and applied, or found and left
+            notes.append(lag.message)
+        if not lag.applied:
+            return None
+        meta["forearm_lag_ms"] = f"{lag.lag_s * 1e3:.1f}"
+        return np.full(n, lag.lag_s)
+    sched = causal_lag_schedule(*args)
+    if not sched.rows:
+        return None
+    lag_rows = sched.lag_at(n)
+    meta["forearm_lag_ms"] = f"{lag_rows[-1] * 1e3:.1f}"
+    steps = "; ".join(
+        f"{lag * 1e3:.1f} ms from {rec.t[r] - rec.t[0]:.0f} s"
+        for r, lag in zip(sched.rows, sched.lags_s, strict=True)
+    )
+    notes.append(
+        "online stream lag: the forearm's samples are read at the lag the joint centre's acceleration"
+        f" found so far ({steps} after the first sample; 0 before); each such row waits for the late"
+        " stream's sample of its instant"
+    )
+    return lag_rows
+
+
+def _forearm_read_at(rec: Recording, lag_rows: FloatArray) -> Recording:
+    """``rec`` with the forearm's samples read ``lag_rows`` (s, per row) later (linear; the onboard
+    quaternion by slerp; held at the ends). A new recording: ``rec`` is left as it is."""
+    sf = rec.sensors["forearm"]
+    t = rec.t
+    moved = SensorData(
+        acc_m_s2=shifted_rows_by(t, sf.acc_m_s2, lag_rows),
+        gyr_rad_s=shifted_rows_by(t, sf.gyr_rad_s, lag_rows),
+        quat_wxyz=None if sf.quat_wxyz is None else shifted_quats_by(t, sf.quat_wxyz, lag_rows),
+        mag_uT=None if sf.mag_uT is None else shifted_rows_by(t, sf.mag_uT, lag_rows),
+    )
+    return Recording(t=t, sensors={**rec.sensors, "forearm": moved}, meta=dict(rec.meta))
 
 
 def heading_consistent_orientations(
