@@ -66,10 +66,10 @@ class LiveLagWatch:
             self._n_due = 0
             self._generation = getattr(self, "_generation", 0) + 1
             self._worker: threading.Thread | None = None
-        #: the lag in use (s): the forearm's stream read this much later
-        self.lag_s = 0.0
-        #: every estimate made: ``(forearm time s, result)``
-        self.estimates: list[tuple[float, ForearmLag]] = []
+            #: the lag in use (s): the forearm's stream read this much later
+            self.lag_s = 0.0
+            #: every estimate made: ``(forearm time s, result)``
+            self.estimates: list[tuple[float, ForearmLag]] = []
 
     def add(self, sensor: str, t_s: float, acc_m_s2: ArrayLike, gyr_rad_s: ArrayLike) -> None:
         """One raw sample of ``sensor`` ("upper" or "forearm") at ``t_s`` on the shared clock."""
