@@ -43,9 +43,8 @@ from armtrack.kinematics.heading import OnlineHeadingCorrector, correct_heading_
 from armtrack.kinematics.stream_lag import (
     causal_lag_schedule,
     estimate_forearm_lag,
-    shifted_quats_by,
+    shifted_quats,
     shifted_rows,
-    shifted_rows_by,
 )
 
 #: Pair the streams at the lag the joint centre finds (armtrack's methods only; off for an A/B).
@@ -88,9 +87,9 @@ def _online_inputs(tr: PairTrial) -> tuple[np.ndarray, ...]:
     lag = sched.lag_at(len(tr.t))
     return (
         q_u,
-        shifted_quats_by(tr.t, q_f, lag),
-        shifted_rows_by(tr.t, tr.forearm.gyr, lag),
-        shifted_rows_by(tr.t, tr.forearm.acc, lag),
+        shifted_quats(tr.t, q_f, lag),
+        shifted_rows(tr.t, tr.forearm.gyr, lag),
+        shifted_rows(tr.t, tr.forearm.acc, lag),
     )
 
 

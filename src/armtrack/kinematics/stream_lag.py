@@ -117,22 +117,26 @@ class ForearmLag:
     gyro_delay_s: float = 0.0
 
 
-def shifted_rows(t_s: ArrayLike, x: ArrayLike, shift_s: float) -> FloatArray:
-    """``x`` (N, k) sampled at ``t_s`` (N,), read at ``t_s + shift_s`` (linear; held at the ends)."""
+def rows_at(t_s: ArrayLike, x: ArrayLike, at_s: ArrayLike) -> FloatArray:
+    """``x`` (N, k) sampled at ``t_s`` (N,), read at the times ``at_s`` (linear; held at the ends)."""
     t = np.asarray(t_s, dtype=float)
     a = np.asarray(x, dtype=float)
-    if shift_s == 0.0:
-        return a.copy()
-    ts = np.clip(t + shift_s, t[0], t[-1])
-    return np.column_stack([np.interp(ts, t, a[:, k]) for k in range(a.shape[1])])
+    at = np.asarray(at_s, dtype=float)
+    return np.column_stack([np.interp(at, t, a[:, k]) for k in range(a.shape[1])])
 
 
-def shifted_quats(t_s: ArrayLike, q: ArrayLike, shift_s: float) -> FloatArray:
-    """Quaternions ``q`` (N, 4) at ``t_s``, read at ``t_s + shift_s`` (slerp; held at the ends)."""
+def shifted_rows(t_s: ArrayLike, x: ArrayLike, shift_s: ArrayLike) -> FloatArray:
+    """``x`` (N, k) sampled at ``t_s``, each row read ``shift_s`` later (s; one shift, or one per row,
+    as a causal run's :meth:`LagSchedule.lag_at`; linear, held at the ends)."""
     t = np.asarray(t_s, dtype=float)
-    if shift_s == 0.0:
-        return np.array(q, dtype=float)
-    return slerp_series(t, q, t + shift_s)
+    return rows_at(t, x, t + np.asarray(shift_s, dtype=float))
+
+
+def shifted_quats(t_s: ArrayLike, q: ArrayLike, shift_s: ArrayLike) -> FloatArray:
+    """Quaternions ``q`` (N, 4) at ``t_s``, each read ``shift_s`` later (s; one shift, or one per row;
+    slerp, held at the ends)."""
+    t = np.asarray(t_s, dtype=float)
+    return slerp_series(t, q, t + np.asarray(shift_s, dtype=float))
 
 
 class _Streams:
@@ -148,9 +152,9 @@ class _Streams:
         self.dt = dt
         self.t = t[0] + np.arange(int(np.floor((t[-1] - t[0]) / dt)) + 1) * dt
         self.n = len(self.t)
-        self.a_u = _on(t, a_u, self.t)
+        self.a_u = rows_at(t, a_u, self.t)
         self._spec = {
-            name: np.fft.rfft(_on(t, x, self.t), axis=0)
+            name: np.fft.rfft(rows_at(t, x, self.t), axis=0)
             for name, x in (("w_u", w_u), ("a_f", a_f), ("w_f", w_f))
         }
         self._freq = np.fft.rfftfreq(self.n)
@@ -176,10 +180,6 @@ class _Streams:
             t_s=self.t,
         )
         return float(jc.residual_rms_m_s2) ** 2
-
-
-def _on(t: FloatArray, x: FloatArray, grid: FloatArray) -> FloatArray:
-    return np.column_stack([np.interp(grid, t, x[:, k]) for k in range(x.shape[1])])
 
 
 def _refine(f, centre: float, step: float, half: int) -> tuple[float, float]:
@@ -424,18 +424,3 @@ def causal_lag_schedule(
             lags.append(new)
             current = new
     return LagSchedule(tuple(rows), tuple(lags), tuple(estimates))
-
-
-def shifted_rows_by(t_s: ArrayLike, x: ArrayLike, shift_s: ArrayLike) -> FloatArray:
-    """``x`` (N, k) sampled at ``t_s``, each row ``i`` read at ``t_s[i] + shift_s[i]`` (linear, held at
-    the ends): :func:`shifted_rows` with a shift per row (a causal run's :meth:`LagSchedule.lag_at`)."""
-    t = np.asarray(t_s, dtype=float)
-    a = np.asarray(x, dtype=float)
-    ts = np.clip(t + np.asarray(shift_s, dtype=float), t[0], t[-1])
-    return np.column_stack([np.interp(ts, t, a[:, k]) for k in range(a.shape[1])])
-
-
-def shifted_quats_by(t_s: ArrayLike, q: ArrayLike, shift_s: ArrayLike) -> FloatArray:
-    """Quaternions ``q`` (N, 4) at ``t_s``, each row ``i`` read at ``t_s[i] + shift_s[i]`` (slerp)."""
-    t = np.asarray(t_s, dtype=float)
-    return slerp_series(t, q, t + np.asarray(shift_s, dtype=float))

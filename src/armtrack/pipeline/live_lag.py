@@ -33,6 +33,7 @@ from armtrack.kinematics.stream_lag import (
     ForearmLag,
     estimate_forearm_lag,
     online_due_s,
+    rows_at,
 )
 
 FloatArray = NDArray[np.float64]
@@ -118,8 +119,8 @@ class LiveLagWatch:
         tf = tf[keep]
         acc_f = np.array([s[1] for s in fo])[keep]
         gyr_f = np.array([s[2] for s in fo])[keep]
-        acc_u = np.column_stack([np.interp(tf, tu, np.array([s[1][k] for s in up])) for k in range(3)])
-        gyr_u = np.column_stack([np.interp(tf, tu, np.array([s[2][k] for s in up])) for k in range(3)])
+        acc_u = rows_at(tu, np.array([s[1] for s in up]), tf)
+        gyr_u = rows_at(tu, np.array([s[2] for s in up]), tf)
         return tf, acc_u, gyr_u, acc_f, gyr_f
 
     def _estimate(self, generation: int, t_now: float, snap: tuple[FloatArray, ...]) -> None:

@@ -41,8 +41,8 @@ from armtrack.kinematics.stream_lag import (
     MIN_LAG_S,
     causal_lag_schedule,
     estimate_forearm_lag,
-    shifted_quats_by,
-    shifted_rows_by,
+    shifted_quats,
+    shifted_rows,
 )
 
 FloatArray = NDArray[np.float64]
@@ -147,7 +147,7 @@ def process_recording(
         # causal: each sensor's filter runs on its stream as stamped; the arm reads the forearm's
         # orientation, rate and specific force at the lag in use per row
         rec = _forearm_read_at(rec, lag_rows)
-        quats["forearm"] = shifted_quats_by(rec.t, quats["forearm"], lag_rows)
+        quats["forearm"] = shifted_quats(rec.t, quats["forearm"], lag_rows)
     report(0.5, "arm")
     cols: dict[str, FloatArray] = {"t": rec.t.copy()}
     if (note := moving_start_note(rec.t, rests)) is not None:
@@ -270,10 +270,10 @@ def _forearm_read_at(rec: Recording, lag_rows: FloatArray) -> Recording:
     sf = rec.sensors["forearm"]
     t = rec.t
     moved = SensorData(
-        acc_m_s2=shifted_rows_by(t, sf.acc_m_s2, lag_rows),
-        gyr_rad_s=shifted_rows_by(t, sf.gyr_rad_s, lag_rows),
-        quat_wxyz=None if sf.quat_wxyz is None else shifted_quats_by(t, sf.quat_wxyz, lag_rows),
-        mag_uT=None if sf.mag_uT is None else shifted_rows_by(t, sf.mag_uT, lag_rows),
+        acc_m_s2=shifted_rows(t, sf.acc_m_s2, lag_rows),
+        gyr_rad_s=shifted_rows(t, sf.gyr_rad_s, lag_rows),
+        quat_wxyz=None if sf.quat_wxyz is None else shifted_quats(t, sf.quat_wxyz, lag_rows),
+        mag_uT=None if sf.mag_uT is None else shifted_rows(t, sf.mag_uT, lag_rows),
     )
     return Recording(t=t, sensors={**rec.sensors, "forearm": moved}, meta=dict(rec.meta))
 
