@@ -45,10 +45,12 @@ The lag is applied (``applied``) only where both of these hold:
   -2.3 to 0.1 ms (its rigid ones 0.0-1.1), and a lag that small costs little.
 
 Measured (docs/accuracy.md "Round 22"): DIODEM's six pairs as recorded 0.1 / 1.1 / 0.0 ms rigid,
--0.9 / -2.3 / 0.1 foam, none applied; with the forearm 20 ms late 20.1 / 19.8 / 20.4 and 20.5 / 16.3 /
-19.4, all applied; OpenAXES circle-100 and circle-150 read 20.4 and 12.5 ms (applied; 40.4 and 32.2 with the
-forearm 20 ms later), circle-250 not determined; simulated Myo arms at 50 Hz
-(``random``, ``reach_forward``, ``drinking``; two seeds) with the forearm 20 / -15 / 35 ms late:
+-0.9 / -2.3 / 0.1 foam with the search run (the first check now skips it on five, foam s3-s4 5.9 ms),
+none applied; with the forearm 20 ms late 20.0 / 19.8 / 20.2 and 20.9 / - / 20.3 applied (foam
+s3-s4's parts do not agree on its busiest 60 s); OpenAXES circle-100 and circle-150 read 20.4 and
+12.5 ms (applied; 40.4 and 32.2 with the forearm 20 ms later), circle-250 within a sample;
+simulated Myo arms at 50 Hz (``random``, ``reach_forward``, ``drinking``; two seeds) with the
+forearm 20 / -15 / 35 ms late:
 within 1.7 ms but for one of 18 (4.1 ms off), in step within 0.8 ms; the sim review's 300 cases,
 streams in step: none applied.
 """
