@@ -82,13 +82,13 @@ MIN_PART_ROWS = 50
 #: Parts whose minimum must lie within :data:`MIN_LAG_S` of the whole recording's for the lag to apply.
 AGREEING_BLOCKS = 3
 #: Seconds of a recording the offline estimate looks at, at most: the span in which both segments
-#: turned longest (a bounded cost: one search is 100-200 joint-centre fits).
+#: turned longest (a bounded cost: one search is 100-300 joint-centre fits).
 MAX_SPAN_S = 60.0
 #: Rows of the first check (the fit as stamped against a sample either way), which skips the search
 #: where the streams are in step.
 QUICK_ROWS = 1000
 #: Rows (evenly spread) each joint-centre fit of the search uses at most: half the fit's own cap,
-#: as a search makes ~300 fits.
+#: as a search makes 100-300 fits.
 FIT_ROWS = 3000
 
 
@@ -244,11 +244,15 @@ def _search(st: _Streams, rows, n_max: int) -> tuple[float, float]:
     return lag, gyro
 
 
+def _both_turn(w_u: FloatArray, w_f: FloatArray) -> NDArray[np.bool_]:
+    """Rows where both gyroscopes read over :data:`armtrack.kinematics.joint_centre.MIN_RATE_RAD_S`."""
+    return (np.linalg.norm(w_u, axis=1) > MIN_RATE_RAD_S) & (np.linalg.norm(w_f, axis=1) > MIN_RATE_RAD_S)
+
+
 def _busiest_span(t: FloatArray, w_u: FloatArray, w_f: FloatArray) -> slice:
     """The rows of the :data:`MAX_SPAN_S` of ``t`` in which both gyroscopes read over
     :data:`armtrack.kinematics.joint_centre.MIN_RATE_RAD_S` the longest (the first such, on ties)."""
-    both = (np.linalg.norm(w_u, axis=1) > MIN_RATE_RAD_S) & (np.linalg.norm(w_f, axis=1) > MIN_RATE_RAD_S)
-    count = np.concatenate([[0], np.cumsum(both)])
+    count = np.concatenate([[0], np.cumsum(_both_turn(w_u, w_f))])
     ends = np.searchsorted(t, t + MAX_SPAN_S, side="right")
     starts = np.flatnonzero(ends < len(t))
     if len(starts) == 0:
@@ -296,10 +300,7 @@ def estimate_forearm_lag(
     # a lag shows in the joint centre's force only where both segments turn: the rows where both
     # gyroscopes read over the joint-centre fit's own threshold (with one still, as an arm hanging
     # while the forearm curls, a physical delay between the two segments' motions fits instead)
-    both = (np.linalg.norm(st.read("w_u", 0.0), axis=1) > MIN_RATE_RAD_S) & (
-        np.linalg.norm(st.read("w_f", 0.0), axis=1) > MIN_RATE_RAD_S
-    )
-    inner &= both
+    inner &= _both_turn(rows_at(t, w_u, st.t), rows_at(t, w_f, st.t))
     rows = np.flatnonzero(inner)
     if len(rows) > FIT_ROWS:
         rows = rows[np.linspace(0, len(rows) - 1, FIT_ROWS).astype(int)]
