@@ -167,17 +167,19 @@ def test_an_unconfirmed_refit_keeps_the_axes_in_use(monkeypatch):
 @pytest.mark.parametrize("motion", ["reach_forward", "random"])
 def test_the_hinge_filter_starts_from_the_joint_centre_before_its_first_axis_fit(motion):
     """Before any axis fit is excited (5 s of motion), the joint centre's specific force, seen from
-    both sensors, gives the heading: the filter starts from it, provisionally, and is right."""
+    both sensors, gives the heading: the filter starts from it, provisionally, and is right (an early
+    axis fit may have started it before, :func:`test_heading_early_start`: the joint centre replaces it)."""
     sp = sim_pair(motion, 12.0, seed=0)
     rec, args, delta_true = sp.rec, sp.args, sp.delta_true
     corr = heading.OnlineHeadingCorrector(rec.dt_s, dof=1)
     first_fit, start, errs = None, None, []
     for i, row in enumerate(zip(*args, strict=True)):
         corr.update(*row)
-        if corr.initialized and start is None:
+        if corr.from_joint_centre and start is None:
             start = i
-            assert corr.started_from_joint_centre and corr.from_joint_centre and corr.provisional
-        if (corr.axes is not None or corr.hinge_rejections) and first_fit is None:
+            assert corr.started_from_joint_centre and corr.provisional
+        scheduled_fit = corr.axes is not None and not corr.from_early_fit
+        if (scheduled_fit or corr.hinge_rejections) and first_fit is None:
             first_fit = i  # the first excited fit (on a pronating arm it may misfit: the joint centre stays)
         if corr.from_joint_centre:
             errs.append(abs(float(heading.hm.wrap(corr.delta_rad - delta_true[i]))))
@@ -199,7 +201,9 @@ def test_no_joint_centre_start_without_accelerometers_or_with_given_axes():
 
 
 def _first_fit_tilted(monkeypatch, deg: float) -> list:
-    """Make the first excited axis fit's forearm axis ``deg`` off (later fits as estimated)."""
+    """Make the first excited axis fit's forearm axis ``deg`` off (later fits as estimated); no early
+    fits (``EARLY_START_S``: they too are axis fits; the tests here are about the scheduled ones)."""
+    monkeypatch.setattr(heading, "EARLY_START_S", ())
     real = heading._estimate_axes
     fits: list = []
 

@@ -222,8 +222,9 @@ def test_run_live_stops_after_seconds_and_paces_in_real_time() -> None:
 
     frames: list[object] = []
     stats = asyncio.run(run_live(Paced(), [], seconds=0.3, on_frame=frames.append))
-    # 0.3 s wall at 10x speed is ~3 s of samples (~150 forearm samples), far from the 500 available
-    assert 20 < stats.frames < 400
+    # 0.3 s wall at 10x speed is ~3 s of samples (~150 forearm samples), far from the 500 available;
+    # how many of them a loaded machine solves in 0.3 s is not this test's business (15 seen under load)
+    assert 0 < stats.frames < 400
     assert len(frames) == stats.frames
 
 

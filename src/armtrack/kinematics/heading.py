@@ -59,8 +59,13 @@ force seen from both sensors must agree in the world, which needs no axis, and w
 accelerates the elbow enough to make that heading unique it is used, provisionally, until the first
 excited fit re-solves (DIODEM rigid s2-s3 with its IMUs turned on their segments: 140 deg off
 uncorrected until 6.3 s, now right from 5.8 s; the simulator's reaching motions 2-4 s before the first
-fit, within 0.2-3.5 deg). Otherwise the output is uncorrected until that fit. A re-fit whose hinge
-misfits (:data:`ONLINE_HINGE_MISFIT_RAD`) where the joint centre determines the heading gives way
+fit, within 0.2-3.5 deg). Where it does not, an *early* axis fit on 2-4.5 s of motion may start the
+correction (:meth:`OnlineHeadingCorrector._early_start`), provisionally, if two successive early fits
+agree, the heading they give lies more than 30 deg from the uncorrected one and the joint centre's
+costs prefer it to the uncorrected one (DIODEM with its IMUs turned on their segments: rigid s3-s4
+149 deg off until 6.3 s, now within 1 deg from 3.8 s; as recorded, whose 6D headings start within
+15 deg, no early start). Otherwise the output is uncorrected until the first scheduled fit. A re-fit
+whose hinge misfits (:data:`ONLINE_HINGE_MISFIT_RAD`) where the joint centre determines the heading gives way
 to the joint centre alone (:data:`JOINT_CENTRE_CHECK`), re-run every :data:`JC_START_EVERY_S` of
 motion with a drift rate over its window (:func:`_drifting_heading`), until a re-fit fits: a joint
 that is no hinge and no elbow, a ball joint, has no axes to fit (DIODEM seg1-seg2 online 36.0 ->
@@ -84,6 +89,7 @@ from armtrack.core.arrays import median_step
 from armtrack.core.quat import heading_quat, matrix_from_quat, qmult, qrotate
 from armtrack.kinematics import heading_model as hm
 from armtrack.kinematics.axis import (
+    MIN_INFORMATION_RAD_S,
     MOVING_RATE_RAD_S,
     ElbowAxes,
     HingeAxes,
@@ -172,6 +178,20 @@ JC_START_WINDOW_S = ONLINE_GRID_MEMORY_S
 #: axis fit keeps the constant: fitted there too, the rate cost rigid s4-s5 0.98 -> 1.02 deg, OpenAXES
 #: circle-100 1.11 -> 1.16 and, played backwards (its hinge never starts), 1.20 -> 1.34.
 JC_RATE_MIN_SPAN_S = 0.5 * JC_START_WINDOW_S
+
+#: Seconds of motion at which, before the schedule's first fit (:data:`ONLINE_AXIS_SCHEDULE_S`) and
+#: while the filter has not started, the hinge filter tries to start *early* from an axis fit on the
+#: motion so far (:meth:`OnlineHeadingCorrector._early_start`), provisionally: the schedule's spacing
+#: from 2 s. The 6D filters' relative heading starts wherever the sensors happen to point (DIODEM with
+#: its IMUs turned on their segments: 140-150 deg off), and where the joint centre does not single out
+#: a heading the first scheduled fit came only at 5 s of motion (6.3 s on rigid s3-s4 turned: its
+#: fit at 2.5 s is 1 deg from the truth's heading).
+EARLY_START_S = (2.0, 2.5, 3.0, 3.5, 4.0, 4.5)
+#: An early fit is taken only where its heading lies this far (rad) from the 6D filters' own: the grid
+#: start's "far" (30 deg), twice what a fit on a few seconds of motion errs (10-15 deg on DIODEM).
+#: Nearer, the uncorrected heading is as good a guess as an undetermined fit (DIODEM as recorded,
+#: whose 6D headings start within 15 deg: no early start, every figure as before).
+EARLY_MIN_HEADING_RAD = np.deg2rad(30.0)
 
 #: Once started (1 DoF), a re-fit whose median angle between the corrected world directions of its two
 #: axes exceeds this (rad) is compared with the axes in use on the same data (the closer pair is kept):
@@ -522,6 +542,14 @@ class OnlineHeadingCorrector(OnlineStage):
         ) = []
         self._t = 0.0
         self._moving = 0
+        self._early = 0  # the next of EARLY_START_S
+        self._early_prev: Axes | None = None  # the latest early fit (the agreement test)
+        #: whether the axes in use are an early fit's (:meth:`_early_start`)
+        self._axes_early = False
+        #: ``(s of motion, deg)`` where the correction started early from an axis fit, else None
+        self.early_start: tuple[float, float] | None = None
+        #: whether the correction's first start was an early one (:meth:`_early_start`)
+        self.started_early = False
         self._next_axis = 0
         self._due_s = ONLINE_AXIS_SCHEDULE_S[0]  # seconds of motion at which the next re-solve is due
         self._prev_fit: Axes | None = None
@@ -551,6 +579,12 @@ class OnlineHeadingCorrector(OnlineStage):
         return self.initialized and not self.axes_confirmed
 
     @property
+    def from_early_fit(self) -> bool:
+        """Whether the axes in use are an early fit's (:meth:`_early_start`), not yet replaced by a
+        scheduled fit or the joint centre."""
+        return self.initialized and self._axes_early
+
+    @property
     def from_joint_centre(self) -> bool:
         """Whether the heading in use is the joint centre's alone (no axis fit excited yet)."""
         return self.initialized and self.started_from_joint_centre and self.axes is None
@@ -572,12 +606,21 @@ class OnlineHeadingCorrector(OnlineStage):
         if (
             USE_JOINT_ACCELERATION
             and self._given_axes is None
-            and self.axes is None
+            and (self.axes is None or self._axes_early)
             and self._due_s > self._moving * self.dt_s >= self._jc_due_s  # no re-solve due now
             and np.isfinite(acc).all()
         ):
             self._jc_due_s += JC_START_EVERY_S
             self._joint_centre_start()
+        if (
+            self._given_axes is None
+            and not self.initialized
+            and self._early < len(EARLY_START_S)
+            and self._moving * self.dt_s >= EARLY_START_S[self._early]
+        ):
+            while self._early < len(EARLY_START_S) and self._moving * self.dt_s >= EARLY_START_S[self._early]:
+                self._early += 1
+            self._early_start()
         if self._moving * self.dt_s >= self._due_s:
             self._next_axis += 1
             self._due_s = hm.refit_due_s(ONLINE_AXIS_SCHEDULE_S, ONLINE_REPEAT_S, self._next_axis)
@@ -638,6 +681,56 @@ class OnlineHeadingCorrector(OnlineStage):
         """The grid start's rule: ``best`` beats every heading over 30 deg away by :data:`ONLINE_INIT_GAP`."""
         return float(np.min(cost[self._far[best]]) - cost[best]) > ONLINE_INIT_GAP
 
+    def _bin(self, delta_rad: float) -> int:
+        """The heading grid's bin nearest ``delta_rad``."""
+        return int(np.argmin(np.abs(hm.wrap(self._grid - delta_rad))))
+
+    def _early_start(self) -> None:
+        """Before the schedule's first fit and any start (:data:`EARLY_START_S`): start provisionally
+        from an axis fit on the motion so far, where that fit says the 6D filters' relative heading is
+        far off and the joint centre agrees. The fit is taken when
+
+        1. its information reaches :data:`~armtrack.kinematics.axis.MIN_INFORMATION_RAD_S` (the
+           upper arm turned about two directions besides the axis), the excitation test but for the
+           5 s of motion;
+        2. it agrees with the early fit before it within :data:`ONLINE_AXIS_CONSISTENCY_RAD` (the
+           confirmation rule: axes that move when more motion is added are not determined; DIODEM
+           foam s4-s5's fit at 3.5 s, 94 deg from its heading, jumped so);
+        3. its heading, solved on the motion so far, lies more than :data:`EARLY_MIN_HEADING_RAD` from
+           the uncorrected one;
+        4. the joint centre's heading costs (:meth:`_joint_centre_grid`), which do not single out a
+           heading yet, prefer the fit's to the uncorrected one by :data:`ONLINE_INIT_GAP`, the grid
+           start's gap (DIODEM foam s3-s4: a fit 57 deg from the truth's heading, which the joint
+           centre put 8.9 behind the uncorrected one, the truth's).
+
+        Accelerometers are needed (test 4). A start from the joint centre still replaces it
+        (:meth:`_joint_centre_start`: its heading is determined), and so does the first scheduled fit.
+        """
+        t, q_u, q_f, g_u, g_f, acc = self._history_arrays()
+        if self.dof != 1 or len(t) < 10 or not np.isfinite(acc).all():
+            return
+        a_u, a_f = acc[:, :3], acc[:, 3:]
+        axes = _estimate_axes(self.dof, g_u, g_f, q_u, q_f, a_u, a_f, self.dt_s)
+        if not axes.information_rad_s >= MIN_INFORMATION_RAD_S:
+            return
+        prev, self._early_prev = self._early_prev, axes
+        if prev is None or _axes_angle(prev, axes) > ONLINE_AXIS_CONSISTENCY_RAD:
+            return
+        hc = correct_heading_offline(t, q_u, q_f, g_u, g_f, a_u, a_f, axes=axes, dof=1, refine_axes=True)
+        delta = float(hm.wrap(hc.delta_rad[-1]))
+        if abs(delta) <= EARLY_MIN_HEADING_RAD:
+            return
+        grid = self._joint_centre_grid()
+        if grid is None:
+            return
+        cost = grid[0]
+        if not cost[self._bin(0.0)] - cost[self._bin(delta)] > ONLINE_INIT_GAP:
+            return
+        self.axes = hc.axes
+        self._axes_early = True
+        self.early_start = (self._moving * self.dt_s, float(np.rad2deg(delta)))
+        self._start_at(delta)
+
     def _joint_centre_start(self) -> None:
         """Before any axis fit (or after a re-fit whose hinge misfit, :meth:`_joint_centre_instead`):
         the heading from the joint centre alone (:meth:`_joint_centre_heading`), if the motion
@@ -646,6 +739,8 @@ class OnlineHeadingCorrector(OnlineStage):
         """
         delta = self._joint_centre_heading(drift=bool(self.hinge_rejections))
         if delta is not None:
+            if self._axes_early:
+                self.axes, self._axes_early = None, False
             self._start_from_joint_centre(delta)
 
     def _joint_centre_heading(self, drift: bool) -> float | None:
@@ -772,6 +867,7 @@ class OnlineHeadingCorrector(OnlineStage):
             self._cost[:] = 0.0
             return
         self.axes = hc.axes
+        self._axes_early = False
         self.carrying_cos = hc.carrying_cos
         if self._given_axes is None and self._next_axis >= len(ONLINE_AXIS_SCHEDULE_S):
             # the schedule is done and the axes have settled: watch for a band move
@@ -808,6 +904,8 @@ class OnlineHeadingCorrector(OnlineStage):
         if self.axes is not None:
             j_u, j_f = _axes_vectors(self.axes)
             self._step(qrotate(q_u, j_u), qrotate(q_f, j_f), dt)
+        if self.initialized and self._clock.started_at_s is None:
+            self.started_early = self.from_early_fit
         self._clock.mark(self.initialized)
         if self.hinge_rejected:
             self.joint_centre_s += dt

@@ -310,6 +310,7 @@ def _correct_heading(
                 span_s,
                 start_heading=joint == "elbow",
                 from_joint_centre=corr.started_from_joint_centre,
+                early=bool(getattr(corr, "started_early", False)),
             )
         )
         notes.extend(axes_moved_note(t_s, deg) for t_s, deg in corr.axes_moves)
@@ -477,12 +478,18 @@ def lost_samples_note(t: FloatArray, dt_s: float, integrated: bool = True) -> st
 
 
 def _online_start_note(
-    started_at_s: float | None, span_s: float, start_heading: bool = False, from_joint_centre: bool = False
+    started_at_s: float | None,
+    span_s: float,
+    start_heading: bool = False,
+    from_joint_centre: bool = False,
+    early: bool = False,
 ) -> str:
     """What the user should know about the causal heading correction's start. ``start_heading``: the
     rows before it carry the elbow model's least-flexion start heading
     (:class:`armtrack.kinematics.elbow_range.LeastFlexionHeading`), else the forearm's own 6D heading.
-    ``from_joint_centre``: it started from the joint centre's acceleration, before any axis fit."""
+    ``from_joint_centre``: it started from the joint centre's acceleration, before any axis fit;
+    ``early``: from two agreeing early axis fits
+    (:meth:`armtrack.kinematics.heading.OnlineHeadingCorrector._early_start`)."""
     before = (
         "only the start heading that bends the elbow least (bands' x along the limb assumed), no correction"
         if start_heading
@@ -493,11 +500,15 @@ def _online_start_note(
             f"online heading correction: never started in {span_s:.1f} s (the motion did not determine"
             f" the joint's axes): the rows carry {before}"
         )
-    how = (
-        "from the joint centre's acceleration, before the first fit of the joint's axes"
-        if from_joint_centre
-        else "with the first fit of the joint's axes to the motion"
-    )
+    if early:
+        how = (
+            "provisionally, with two agreeing fits of the joint's axes to the first seconds of motion"
+            " (their heading far from the uncorrected one)"
+        )
+    elif from_joint_centre:
+        how = "from the joint centre's acceleration, before the first fit of the joint's axes"
+    else:
+        how = "with the first fit of the joint's axes to the motion"
     return (
         f"online heading correction: started {started_at_s:.1f} s after the first sample, {how}; the"
         f" rows before carry {before}"
