@@ -58,3 +58,22 @@ def test_static_pose_interval_outside_the_recording_is_a_clear_error(tmp_path: P
         text=True,
     )
     assert bad.returncode == 2 and "START:END" in bad.stderr
+
+
+def test_calibrate_pairs_the_streams_at_the_lag_it_finds(tmp_path: Path, capsys) -> None:
+    """A forearm stream 30 ms late: ``calibrate`` finds the lag and pairs the streams at it, as
+    ``process`` does (a note says so); ``--forearm-lag 0`` pairs them as stamped, with no note."""
+    from test_stream_lag import late_forearm
+
+    cfg = SimConfig().with_geometry(upper_twist_rad=np.radians(50.0))
+    rec, truth = simulate("random", 60.0, seed=3, config=cfg)
+    path = tmp_path / "rec.csv"
+    write_recording(late_forearm(rec, 0.030), path)
+    assert main(["calibrate", str(path), "--out", str(tmp_path / "auto.json")]) == 0
+    out = capsys.readouterr().out
+    lag_notes = [line for line in out.splitlines() if line.startswith("note: stream lag")]
+    assert len(lag_notes) == 1 and "read 30.0 ms later" in lag_notes[0], out
+    cal = load_calibration(tmp_path / "auto.json")
+    assert np.degrees(angle_between(cal.q_humerus_from_upper_sensor, truth.q_humerus_from_upper_sensor)) < 5.0
+    assert main(["calibrate", str(path), "--out", str(tmp_path / "stamped.json"), "--forearm-lag", "0"]) == 0
+    assert "stream lag" not in capsys.readouterr().out

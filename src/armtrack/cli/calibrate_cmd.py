@@ -52,18 +52,30 @@ def register(sub: argparse._SubParsersAction) -> None:
         p.add_argument(f"--{name}", type=_interval, metavar="START:END", help=what)
     p.add_argument("--side", choices=("right", "left"), default="right", help="arm wearing the bands")
     p.add_argument("--height-m", type=float, default=None, help="body height for segment lengths (m)")
+    p.add_argument(
+        "--forearm-lag",
+        default="auto",
+        metavar="auto|MS",
+        help="how late the forearm band's stream is against the upper band's, in ms (negative: early); "
+        "auto (default): found from the joint centre's acceleration and applied where the recording "
+        "determines it, as 'armtrack process' does; 0: pair the streams as stamped",
+    )
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Read the recording, calibrate, write the JSON and print what was found."""
     from armtrack.cli.files import load_recording
+    from armtrack.cli.process_cmd import forearm_lag_s
     from armtrack.kinematics import calibration as C
-    from armtrack.pipeline.process import heading_consistent_orientations
+    from armtrack.pipeline.process import heading_consistent_orientations, paired_at_lag
 
     rec = load_recording(args.recording)
     if not {"upper", "forearm"} <= set(rec.sensors):
         raise UserError(f"{args.recording}: calibration needs both sensors, the file has {rec.sensor_names}")
+    rec, lag_notes = paired_at_lag(rec, forearm_lag_s(args.forearm_lag))
+    for note in lag_notes:
+        print(f"note: {note}")
     q_u, q_f = heading_consistent_orientations(rec)
 
     def part(interval: tuple[float, float], name: str) -> np.ndarray:

@@ -278,6 +278,18 @@ def _forearm_read_at(rec: Recording, lag_rows: FloatArray) -> Recording:
     return Recording(t=t, sensors={**rec.sensors, "forearm": moved}, meta=dict(rec.meta))
 
 
+def paired_at_lag(rec: Recording, forearm_lag_s: float | None = None) -> tuple[Recording, list[str]]:
+    """``rec`` with the forearm's stream read at its lag behind the upper arm's, as offline
+    :func:`process_recording` pairs them (``forearm_lag_s`` as there: None estimates it from the whole
+    recording, 0 pairs as stamped), and the notes saying what was found; ``rec`` itself where no lag
+    applies. For the other commands that read both streams together (``armtrack calibrate``)."""
+    if not {"upper", "forearm"} <= set(rec.sensors):
+        return rec, []
+    notes: list[str] = []
+    lag_rows = _forearm_lag_rows(rec, False, forearm_lag_s, notes, {})
+    return (rec if lag_rows is None else _forearm_read_at(rec, lag_rows)), notes
+
+
 def heading_consistent_orientations(
     rec: Recording, online: bool = False, joint: str = "elbow"
 ) -> tuple[FloatArray, FloatArray]:
