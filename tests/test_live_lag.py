@@ -7,6 +7,7 @@ import pytest
 
 from armtrack.core.quat import qconj, qmult, rotation_angle, slerp_series
 from armtrack.core.sample import ImuSample
+from armtrack.kinematics.stream_lag import ONLINE_FIRST_S
 from armtrack.pipeline.live_lag import LiveLagWatch
 from armtrack.pipeline.live_solver import VqfArmSolver
 from armtrack.sources.simulator import simulate
@@ -39,15 +40,15 @@ def _replay(rec, truth, lag_s: float = 0.0, background: bool = False) -> tuple[V
 
 
 def test_a_late_forearm_stream_is_found_live_and_paired_at_its_instants(monkeypatch):
-    """The forearm's stream 30 ms late: found from 20 s on; paired at its instants from then on, the
-    corrected relative orientation comes back to the truth, where paired as stamped the lag biases
-    the elbow's constraint into a wrong heading."""
+    """The forearm's stream 30 ms late: found at the first estimate (10 s); paired at its instants
+    from then on, the corrected relative orientation comes back to the truth, where paired as
+    stamped the lag biases the elbow's constraint into a wrong heading."""
     rec, truth = simulate("random", 70.0, seed=1)
     late = late_forearm(rec, 0.03)
     solver, err = _replay(late, truth, 0.03)
     assert solver.lag.lag_s == pytest.approx(0.03, abs=3e-3)
     first_t, first = solver.lag.estimates[0]
-    assert first.applied and first_t - rec.t[0] == pytest.approx(20.0, abs=0.1)
+    assert first.applied and first_t - rec.t[0] == pytest.approx(ONLINE_FIRST_S, abs=0.1)
     assert "30 ms late" in solver.heading_status
     monkeypatch.setattr(LiveLagWatch, "add", lambda *a, **k: None)  # no lag estimated
     _, err_stamped = _replay(late, truth)

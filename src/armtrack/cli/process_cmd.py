@@ -73,7 +73,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="how late the forearm band's stream is against the upper band's, in ms (negative: early); "
         "auto (default): found from the joint centre's acceleration (where both segments turn) and "
         "applied where the recording determines it (at least 10 ms, its parts agreeing; --online: from "
-        "20 s on), a note says what was found; 0: pair the streams as stamped. Default method with two "
+        "10 s on), a note says what was found; 0: pair the streams as stamped. Default method with two "
         "sensors only",
     )
     p.add_argument("--quiet", action="store_true", help="no progress or summary output")

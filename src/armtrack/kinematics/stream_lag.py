@@ -364,9 +364,12 @@ def estimate_forearm_lag(
 
 
 #: ``--online``: seconds of recording before the first causal estimate of the lag; the later ones
-#: come at twice the time of the one before (20, 40, 80, 160 s, ...: :func:`online_due_s`), each on
-#: the last :data:`ONLINE_WINDOW_S` (up to 1-3 s of one core each; a dozen in an hour).
-ONLINE_FIRST_S = 20.0
+#: come at twice the time of the one before (10, 20, 40, 80 s, ...: :func:`online_due_s`), each on
+#: the last :data:`ONLINE_WINDOW_S` (up to 1-3 s of one core each; a dozen in an hour). 10 s gives
+#: each of the 4 parts 2.5 s, a few movements; the rows before are paired as stamped (round 23: from
+#: 20 s, DIODEM rigid with the forearm 20 ms late online 1.48 / 1.24 / 1.61 deg, from 10 s 1.31 /
+#: 0.62 / 1.23; from 5 s, parts of about one movement, foam s2-s3 in step had -21.5 ms applied).
+ONLINE_FIRST_S = 10.0
 ONLINE_WINDOW_S = MAX_SPAN_S
 
 
