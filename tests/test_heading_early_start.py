@@ -4,14 +4,13 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
-from armtrack.core.quat import heading_quat, qmult, qrotate, quat_from_axis_angle
+from armtrack.core.quat import heading_quat, qmult
 from armtrack.kinematics import heading
 from sim_pair import sim_pair
+from test_heading_online_gate import jumping_fits
 
 TURN_DEG = 150.0
 
@@ -86,16 +85,7 @@ def test_no_early_start_where_the_joint_centre_prefers_the_uncorrected_heading(p
 
 def test_no_early_start_from_fits_that_do_not_agree(pair, monkeypatch):
     args, delta_true = _turned(pair, np.deg2rad(TURN_DEG))
-    real = heading._estimate_axes
-    fits = []
-
-    def jumping(*a, **k):
-        ax = real(*a, **k)
-        rot = quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), np.deg2rad(30.0) * (len(fits) % 2))
-        fits.append(dataclasses.replace(ax, j_forearm=qrotate(rot, ax.j_forearm)))
-        return fits[-1]
-
-    monkeypatch.setattr(heading, "_estimate_axes", jumping)
+    fits = jumping_fits(monkeypatch)
     corr, _ = _run(args, delta_true)
     assert len(fits) >= 2 and corr.early_start is None
 

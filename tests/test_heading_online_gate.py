@@ -18,6 +18,22 @@ from test_heading_synth import make, rel_error_deg
 ARGS = ("q_u", "q_f", "gyr_u", "gyr_f")
 
 
+def jumping_fits(monkeypatch, deg: float = 30.0) -> list:
+    """Make every other axis fit's forearm axis turned ``deg`` about its z (fits that never agree);
+    returns the fits as used, in order."""
+    real = heading._estimate_axes
+    fits: list = []
+
+    def jumping(*a, **k):
+        ax = real(*a, **k)
+        rot = quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), np.deg2rad(deg) * (len(fits) % 2))
+        fits.append(dataclasses.replace(ax, j_forearm=qrotate(rot, ax.j_forearm)))
+        return fits[-1]
+
+    monkeypatch.setattr(heading, "_estimate_axes", jumping)
+    return fits
+
+
 @settings(max_examples=25, deadline=None)
 @given(
     v=st.lists(st.floats(-1, 1), min_size=3, max_size=3).filter(lambda v: np.linalg.norm(v) > 0.1),
@@ -39,16 +55,7 @@ def test_fits_that_never_agree_correct_provisionally_with_the_one_that_fits_the_
     uncorrected is no better a guess), with the newest fit unless it misfits the hinge against the
     axes in use on the same data: here every other fit is turned 30 deg, and the right ones stay."""
     s = make(seed=21, seconds=20.0, dt=0.02)
-    real = heading._estimate_axes
-    fits = []
-
-    def jumping(*a, **k):
-        ax = real(*a, **k)
-        rot = quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), np.deg2rad(30.0) * (len(fits) % 2))
-        fits.append(dataclasses.replace(ax, j_forearm=qrotate(rot, ax.j_forearm)))
-        return fits[-1]
-
-    monkeypatch.setattr(heading, "_estimate_axes", jumping)
+    fits = jumping_fits(monkeypatch)
     monkeypatch.setattr(heading, "correct_heading_offline", _no_refine(heading.correct_heading_offline))
     corr = heading.OnlineHeadingCorrector(0.02, dof=1)
     q = corr.process(*(getattr(s, n) for n in ARGS))
