@@ -216,3 +216,33 @@ def test_the_cli_takes_a_lag_or_auto(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert "forearm_lag_ms" not in read_table_csv(out)[1]
     assert main(["process", str(src), "--out", str(out), "--forearm-lag", "soon"]) == 2
     assert "--forearm-lag takes auto or a lag in ms" in capsys.readouterr().err
+
+
+def test_the_causal_estimates_double_their_spacing_up_to_the_cap():
+    due = [stream_lag.online_due_s(k) for k in range(8)]
+    assert due[:5] == [10.0, 20.0, 40.0, 80.0, 160.0]
+    assert np.diff(due)[4:].tolist() == [stream_lag.ONLINE_MAX_SPACING_S] * 3
+
+
+def test_a_lag_that_changes_mid_session_is_followed_within_the_spacing(monkeypatch):
+    """The forearm's stream in step for 300 s, then 30 ms late (a link reconnected): the causal
+    schedule applies the new lag within a spacing and a window of the change; with the spacing
+    doubling on (estimates at 160 and 320 s), not within the 600 s."""
+    rec, _ = simulate("random", 600.0, seed=4)
+    late = late_forearm(rec, 0.03)
+    half = len(rec.t) // 2
+    f0, f1 = rec.sensors["forearm"], late.sensors["forearm"]
+    forearm = SensorData(
+        acc_m_s2=np.vstack([f0.acc_m_s2[:half], f1.acc_m_s2[half:]]),
+        gyr_rad_s=np.vstack([f0.gyr_rad_s[:half], f1.gyr_rad_s[half:]]),
+    )
+    u = rec.sensors["upper"]
+    args = (rec.t, u.acc_m_s2, u.gyr_rad_s, forearm.acc_m_s2, forearm.gyr_rad_s)
+    change_s = rec.t[half] - rec.t[0]
+    sched = causal_lag_schedule(*args)
+    assert sched.rows and rec.t[sched.rows[0]] - rec.t[0] > change_s  # nothing before the change
+    first = rec.t[sched.rows[0]] - rec.t[0]
+    assert first <= change_s + stream_lag.ONLINE_MAX_SPACING_S + stream_lag.ONLINE_WINDOW_S
+    assert sched.lags_s[0] == pytest.approx(0.03, abs=3e-3)
+    monkeypatch.setattr(stream_lag, "ONLINE_MAX_SPACING_S", float("inf"))
+    assert not causal_lag_schedule(*args).rows

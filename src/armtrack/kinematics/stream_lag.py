@@ -364,18 +364,28 @@ def estimate_forearm_lag(
 
 
 #: ``--online``: seconds of recording before the first causal estimate of the lag; the later ones
-#: come at twice the time of the one before (10, 20, 40, 80 s, ...: :func:`online_due_s`), each on
-#: the last :data:`ONLINE_WINDOW_S` (up to 1-3 s of one core each; a dozen in an hour). 10 s gives
+#: come at twice the time of the one before (10, 20, 40, 80, 160 s) until they are
+#: :data:`ONLINE_MAX_SPACING_S` apart (280, 400, 520 s, ...: :func:`online_due_s`), each on the last
+#: :data:`ONLINE_WINDOW_S` (up to 1-3 s of one core each where a lag is found, a first check of 6
+#: fits where the streams are in step; 33 in an hour). 10 s gives
 #: each of the 4 parts 2.5 s, a few movements; the rows before are paired as stamped (round 23: from
 #: 20 s, DIODEM rigid with the forearm 20 ms late online 1.48 / 1.24 / 1.61 deg, from 10 s 1.31 /
 #: 0.62 / 1.23; from 5 s, parts of about one movement, foam s2-s3 in step had -21.5 ms applied).
 ONLINE_FIRST_S = 10.0
 ONLINE_WINDOW_S = MAX_SPAN_S
+#: The longest spacing (s) of the causal estimates: two windows, so that a lag that changes
+#: mid-session (a band's link reconnected) is followed within at most 3 minutes; with the spacing
+#: doubling on (before round 23) an hour-long session's last estimates were 21 and 43 minutes apart.
+ONLINE_MAX_SPACING_S = 2.0 * ONLINE_WINDOW_S
 
 
 def online_due_s(k: int) -> float:
-    """Seconds after the first sample at which a causal run makes its ``k``-th lag estimate (from 0)."""
-    return ONLINE_FIRST_S * 2.0**k
+    """Seconds after the first sample at which a causal run makes its ``k``-th lag estimate (from 0):
+    :data:`ONLINE_FIRST_S`, then each spacing twice the one before up to :data:`ONLINE_MAX_SPACING_S`."""
+    due = ONLINE_FIRST_S
+    for _ in range(k):
+        due += min(due, ONLINE_MAX_SPACING_S)
+    return due
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,8 @@ Two bands on two Bluetooth LE links are put on the host clock each up to its own
 is left between them is a lag the elbow's constraint reads as motion (:mod:`armtrack.kinematics.stream_lag`).
 :class:`LiveLagWatch` keeps the last :data:`~armtrack.kinematics.stream_lag.ONLINE_WINDOW_S` of both
 bands' raw samples and, at :func:`~armtrack.kinematics.stream_lag.online_due_s` after the first (10,
-20, 40, 80 s, ... of the forearm's clock), estimates the lag on them in a worker thread (up to 1-3 s
+20, 40, 80, 160 s, then every :data:`~armtrack.kinematics.stream_lag.ONLINE_MAX_SPACING_S`, of the
+forearm's clock), estimates the lag on them in a worker thread (up to 1-3 s
 of one core per estimate), as ``process --online`` does
 (:func:`~armtrack.kinematics.stream_lag.causal_lag_schedule`): :attr:`lag_s` becomes the latest
 applied estimate, or 0 again where the data determine a lag under
