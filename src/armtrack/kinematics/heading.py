@@ -76,6 +76,7 @@ constraint brings nothing new, so ``delta`` follows the drift model (its rate a 
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections import deque
 from dataclasses import dataclass, replace
@@ -546,10 +547,9 @@ class OnlineHeadingCorrector(OnlineStage):
         self._early_prev: Axes | None = None  # the latest early fit (the agreement test)
         #: whether the axes in use are an early fit's (:meth:`_early_start`)
         self._axes_early = False
-        #: ``(s of motion, deg)`` where the correction started early from an axis fit, else None
+        #: ``(s of motion, deg)`` where the correction started early from an axis fit (always its
+        #: first start: :meth:`_early_start` runs only before any), else None
         self.early_start: tuple[float, float] | None = None
-        #: whether the correction's first start was an early one (:meth:`_early_start`)
-        self.started_early = False
         self._next_axis = 0
         self._due_s = ONLINE_AXIS_SCHEDULE_S[0]  # seconds of motion at which the next re-solve is due
         self._prev_fit: Axes | None = None
@@ -613,13 +613,13 @@ class OnlineHeadingCorrector(OnlineStage):
             self._jc_due_s += JC_START_EVERY_S
             self._joint_centre_start()
         if (
-            self._given_axes is None
+            self.dof == 1
+            and self._given_axes is None
             and not self.initialized
             and self._early < len(EARLY_START_S)
             and self._moving * self.dt_s >= EARLY_START_S[self._early]
         ):
-            while self._early < len(EARLY_START_S) and self._moving * self.dt_s >= EARLY_START_S[self._early]:
-                self._early += 1
+            self._early = bisect.bisect_right(EARLY_START_S, self._moving * self.dt_s)
             self._early_start()
         if self._moving * self.dt_s >= self._due_s:
             self._next_axis += 1
@@ -707,10 +707,10 @@ class OnlineHeadingCorrector(OnlineStage):
         (:meth:`_joint_centre_start`: its heading is determined), and so does the first scheduled fit.
         """
         t, q_u, q_f, g_u, g_f, acc = self._history_arrays()
-        if self.dof != 1 or len(t) < 10 or not np.isfinite(acc).all():
+        if len(t) < 10 or not np.isfinite(acc).all():
             return
         a_u, a_f = acc[:, :3], acc[:, 3:]
-        axes = _estimate_axes(self.dof, g_u, g_f, q_u, q_f, a_u, a_f, self.dt_s)
+        axes = _estimate_axes(1, g_u, g_f, q_u, q_f, a_u, a_f, self.dt_s)
         if not axes.information_rad_s >= MIN_INFORMATION_RAD_S:
             return
         prev, self._early_prev = self._early_prev, axes
@@ -904,8 +904,6 @@ class OnlineHeadingCorrector(OnlineStage):
         if self.axes is not None:
             j_u, j_f = _axes_vectors(self.axes)
             self._step(qrotate(q_u, j_u), qrotate(q_f, j_f), dt)
-        if self.initialized and self._clock.started_at_s is None:
-            self.started_early = self.from_early_fit
         self._clock.mark(self.initialized)
         if self.hinge_rejected:
             self.joint_centre_s += dt

@@ -322,7 +322,7 @@ def _correct_heading(
                 span_s,
                 start_heading=joint == "elbow",
                 from_joint_centre=corr.started_from_joint_centre,
-                early=isinstance(corr, OnlineHeadingCorrector) and corr.started_early,
+                early=isinstance(corr, OnlineHeadingCorrector) and corr.early_start is not None,
             )
         )
         notes.extend(axes_moved_note(t_s, deg) for t_s, deg in corr.axes_moves)
