@@ -545,8 +545,8 @@ class OnlineHeadingCorrector(OnlineStage):
         self._moving = 0
         self._early = 0  # the next of EARLY_START_S
         self._early_prev: Axes | None = None  # the latest early fit (the agreement test)
-        #: whether the axes in use are an early fit's (:meth:`_early_start`)
-        self._axes_early = False
+        #: the axes an early start took (:meth:`_early_start`): in use while ``self.axes`` is them
+        self._early_axes: Axes | None = None
         #: ``(s of motion, deg)`` where the correction started early from an axis fit (always its
         #: first start: :meth:`_early_start` runs only before any), else None
         self.early_start: tuple[float, float] | None = None
@@ -582,7 +582,7 @@ class OnlineHeadingCorrector(OnlineStage):
     def from_early_fit(self) -> bool:
         """Whether the axes in use are an early fit's (:meth:`_early_start`), not yet replaced by a
         scheduled fit or the joint centre."""
-        return self.initialized and self._axes_early
+        return self.initialized and self.axes is not None and self.axes is self._early_axes
 
     @property
     def from_joint_centre(self) -> bool:
@@ -606,7 +606,7 @@ class OnlineHeadingCorrector(OnlineStage):
         if (
             USE_JOINT_ACCELERATION
             and self._given_axes is None
-            and (self.axes is None or self._axes_early)
+            and (self.axes is None or self.from_early_fit)
             and self._due_s > self._moving * self.dt_s >= self._jc_due_s  # no re-solve due now
             and np.isfinite(acc).all()
         ):
@@ -726,8 +726,7 @@ class OnlineHeadingCorrector(OnlineStage):
         cost = grid[0]
         if not cost[self._bin(0.0)] - cost[self._bin(delta)] > ONLINE_INIT_GAP:
             return
-        self.axes = hc.axes
-        self._axes_early = True
+        self.axes = self._early_axes = hc.axes
         self.early_start = (self._moving * self.dt_s, float(np.rad2deg(delta)))
         self._start_at(delta)
 
@@ -739,8 +738,8 @@ class OnlineHeadingCorrector(OnlineStage):
         """
         delta = self._joint_centre_heading(drift=bool(self.hinge_rejections))
         if delta is not None:
-            if self._axes_early:
-                self.axes, self._axes_early = None, False
+            if self.from_early_fit:
+                self.axes = None
             self._start_from_joint_centre(delta)
 
     def _joint_centre_heading(self, drift: bool) -> float | None:
@@ -867,7 +866,6 @@ class OnlineHeadingCorrector(OnlineStage):
             self._cost[:] = 0.0
             return
         self.axes = hc.axes
-        self._axes_early = False
         self.carrying_cos = hc.carrying_cos
         if self._given_axes is None and self._next_axis >= len(ONLINE_AXIS_SCHEDULE_S):
             # the schedule is done and the axes have settled: watch for a band move
